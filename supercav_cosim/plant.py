@@ -1,0 +1,236 @@
+"""The full nonlinear dive-plane model of the vehicle, Eqs (1)-(15), and its integrator.
+
+State x = (z, theta, w, q): depth (m, positive down), pitch (rad), body-z velocity (m/s), pitch rate
+(rad/s).  Inputs: fin deflection delta_f and cavitator deflection delta_c (rad), as they reach the
+vehicle (after the actuator block).  Frames and signs are those printed in the paper; moments are
+about the cavitator (the body origin), so a z-force F at the tail (x = -L) gives the moment L F.
+
+The hot path is scalar ``math`` on floats: it runs four times per RK4 sub-step.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, NamedTuple
+
+from .parameters import ParameterError, ParameterSpec, SignalSpec, checked_values, spec_table
+from .vehicle import VEHICLE_SPECS, VehicleParams
+
+#: Readings of the planing force (MODEL-NOTES): as printed, Dzielski-Kurdila restoring, or none.
+PLANING_MODELS = {"paper": 0, "restoring": 1, "off": 2}
+
+
+class State(NamedTuple):
+    """Plant state (z, theta, w, q) in SI units."""
+
+    z: float
+    theta: float
+    w: float
+    q: float
+
+
+# ---------------------------------------------------------------------------------------------
+# Forces and moments, Eqs (5)-(15)
+# ---------------------------------------------------------------------------------------------
+def gravity_force(theta: float, p: VehicleParams) -> tuple[float, float]:
+    """Gravity force and moment on the body z axis: F = M g cos(theta), M = -x_cg M g cos(theta)  (Eq 5)."""
+    f = p.M * p.g * math.cos(theta)
+    return f, -p.x_cg * f
+
+
+def cavitator_angle_of_attack(w: float, delta_c: float, p: VehicleParams) -> float:
+    """alpha_c = atan(w/V) + delta_c  (Eq 7)."""
+    return math.atan(w / p.V) + delta_c
+
+
+def cavitator_force(w: float, delta_c: float, p: VehicleParams) -> float:
+    """Body-z cavitator force 1/2 rho V^2 pi R_n^2 C_x0 (1+sigma) cos(alpha_c) sin(delta_c)  (Eqs 6, 8).
+
+    It acts at the body origin, so it has no moment.
+    """
+    return p.cavitator_force_scale * math.cos(math.atan(w / p.V) + delta_c) * math.sin(delta_c)
+
+
+def fin_angle_of_attack(w: float, q: float, delta_f: float, p: VehicleParams) -> float:
+    """alpha_f = atan((w + q L)/V) + delta_f  (Eq 15)."""
+    return math.atan((w + q * p.L) / p.V) + delta_f
+
+
+def fin_force(w: float, q: float, delta_f: float, p: VehicleParams) -> tuple[float, float]:
+    """Fin force F = -1/2 rho V^2 pi R_n^2 C_x0 (1+sigma) n alpha_f and moment M = F L  (Eq 14)."""
+    f = -p.cavitator_force_scale * p.n * (math.atan((w + q * p.L) / p.V) + delta_f)
+    return f, f * p.L
+
+
+def planing_immersion(theta: float, p: VehicleParams) -> float:
+    """Immersion depth h of the tail in the cavity wall (Eq 13); 0 inside the band |theta| <= (R_c-R)/L."""
+    thr = p.planing_threshold
+    if theta > thr:
+        return p.R - p.R_c + p.L * theta
+    if theta < -thr:
+        return p.R - p.R_c - p.L * theta
+    return 0.0
+
+
+def planing_angle(theta: float, w: float, p: VehicleParams) -> float:
+    """Planing angle alpha_plane (Eq 10): theta - (w +/- R_c_dot)/V outside the band, 0 inside."""
+    thr = p.planing_threshold
+    if theta > thr:
+        return theta - (w + p.R_c_dot) / p.V
+    if theta < -thr:
+        return theta - (w - p.R_c_dot) / p.V
+    return 0.0
+
+
+def planing_force(theta: float, w: float, p: VehicleParams, model: str = "paper") -> tuple[float, float]:
+    """Planing force and moment (Eqs 9, 10, 13) under the reading ``model`` (MODEL-NOTES).
+
+    * ``paper``: Eq (9) as printed, F = k sin(a) cos(a) (R+h)/(R+2h) [1 - ((R_c-R)/(h+R_c-R))^2] and
+      M = k cos^2(a) h^2/(h+R_c-R) (R+h)/(R+2h), with k = 1/2 pi rho R^2 V^2;
+    * ``restoring``: the force of Eq (9) with its sign reversed (it opposes the immersion) acting at the
+      tail, so M = L F;
+    * ``off``: no planing.
+    Both are zero while the tail is inside the cavity (h = 0).
+    """
+    if model == "off":
+        return 0.0, 0.0
+    h = planing_immersion(theta, p)
+    if h <= 0.0:
+        return 0.0, 0.0
+    a = planing_angle(theta, w, p)
+    gap = p.R_c - p.R
+    shape = (p.R + h) / (p.R + 2.0 * h)
+    k = p.planing_force_scale
+    f = k * math.sin(a) * math.cos(a) * shape * (1.0 - (gap / (h + gap)) ** 2)
+    if model == "paper":
+        return f, k * math.cos(a) ** 2 * h * h / (h + gap) * shape
+    if model == "restoring":
+        return -f, -f * p.L
+    raise ParameterError("planing_model", model, f"expected one of {sorted(PLANING_MODELS)}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Dynamics, Eqs (1)-(4), and integration
+# ---------------------------------------------------------------------------------------------
+def dive_plane_derivatives(x: State | tuple, delta_f: float, delta_c: float, p: VehicleParams,
+                           planing: str = "paper") -> tuple[float, float, float, float]:
+    """Time derivative of (z, theta, w, q) for the full nonlinear model.
+
+    Kinematics (1): z' = w cos(theta) - V sin(theta), theta' = q.  Dynamics (2):
+    J [w', q']^T = q V [M, -M x_cg]^T + [F_z, M_z]^T, with F_z and M_z the sums (3)-(4) of gravity (5),
+    fin (14), cavitator (8) and planing (9).
+    """
+    z, theta, w, q = x
+    V = p.V
+    fg, mg = gravity_force(theta, p)
+    ff, mf = fin_force(w, q, delta_f, p)
+    fp, mp = planing_force(theta, w, p, planing)
+    fz = fg + ff + cavitator_force(w, delta_c, p) + fp
+    mz = mg + mf + mp
+    rhs_f = q * V * p.M + fz
+    rhs_m = -q * V * p.M * p.x_cg + mz
+    (a, b), (c, d) = p.inverse_inertia_matrix
+    return (w * math.cos(theta) - V * math.sin(theta), q, a * rhs_f + b * rhs_m, c * rhs_f + d * rhs_m)
+
+
+def rk4_step(x: tuple, delta_f: float, delta_c: float, h: float, substeps: int, p: VehicleParams,
+             planing: str = "paper") -> State:
+    """Advance the state over one communication step h with the inputs held (zero-order hold).
+
+    Classical fourth-order Runge-Kutta with ``substeps`` equal sub-steps.
+    """
+    f = dive_plane_derivatives
+    z, th, w, q = x
+    dt = h / substeps
+    half = 0.5 * dt
+    for _ in range(substeps):
+        k1 = f((z, th, w, q), delta_f, delta_c, p, planing)
+        k2 = f((z + half * k1[0], th + half * k1[1], w + half * k1[2], q + half * k1[3]),
+               delta_f, delta_c, p, planing)
+        k3 = f((z + half * k2[0], th + half * k2[1], w + half * k2[2], q + half * k2[3]),
+               delta_f, delta_c, p, planing)
+        k4 = f((z + dt * k3[0], th + dt * k3[1], w + dt * k3[2], q + dt * k3[3]),
+               delta_f, delta_c, p, planing)
+        s = dt / 6.0
+        z += s * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+        th += s * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+        w += s * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+        q += s * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
+    return State(z, th, w, q)
+
+
+class PlantOutputs(NamedTuple):
+    """Diagnostic outputs of the plant at a state and input."""
+
+    alpha_c: float
+    alpha_f: float
+    F_plane: float
+    M_plane: float
+    planing_contact: bool
+
+
+def plant_outputs(x: tuple, delta_f: float, delta_c: float, p: VehicleParams,
+                  planing: str = "paper") -> PlantOutputs:
+    """Angles of attack (7), (15), planing force and moment (9) and whether the tail touches the wall."""
+    z, theta, w, q = x
+    fp, mp = planing_force(theta, w, p, planing)
+    return PlantOutputs(cavitator_angle_of_attack(w, delta_c, p), fin_angle_of_attack(w, q, delta_f, p),
+                        fp, mp, planing != "off" and planing_immersion(theta, p) > 0.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# Configuration of the plant block
+# ---------------------------------------------------------------------------------------------
+PLANT_SPECS: list[ParameterSpec] = VEHICLE_SPECS + [
+    ParameterSpec("planing_model", int, PLANING_MODELS["paper"],
+                  "Planing force reading: 0 = paper (Eq 9 as printed), 1 = restoring (Dzielski-Kurdila), 2 = off",
+                  min=0, max=2, choices=PLANING_MODELS),
+    ParameterSpec("substeps", int, 1, "RK4 sub-steps per communication step", min=1, max=100000),
+    ParameterSpec("z0", float, 0.0, "Initial depth z (positive down)", "m"),
+    ParameterSpec("theta0", float, 0.0, "Initial pitch angle theta", "rad", min=-math.pi / 2, max=math.pi / 2),
+    ParameterSpec("w0", float, 0.0, "Initial body-z velocity w", "m/s"),
+    ParameterSpec("q0", float, 0.0, "Initial pitch rate q", "rad/s"),
+]
+PLANT_TABLE = spec_table(PLANT_SPECS)
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Everything the plant block is parameterised by."""
+
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    planing_model: str = "paper"
+    substeps: int = 1
+    initial: State = State(0.0, 0.0, 0.0, 0.0)
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> "PlantConfig":
+        """From flat parameter values (FMU names, see :data:`PLANT_SPECS`); missing ones take defaults."""
+        v = checked_values(PLANT_TABLE, values)
+        vehicle = VehicleParams.from_values({s.name: v[s.name] for s in VEHICLE_SPECS})
+        return cls(vehicle=vehicle,
+                   planing_model=PLANT_TABLE["planing_model"].choice_name(v["planing_model"]),
+                   substeps=v["substeps"],
+                   initial=State(v["z0"], v["theta0"], v["w0"], v["q0"]))
+
+
+PLANT_INPUTS: list[SignalSpec] = [
+    SignalSpec("delta_f", "Fin deflection delta_f reaching the vehicle (Eq 15)", "rad", min=-math.pi / 2, max=math.pi / 2),
+    SignalSpec("delta_c", "Cavitator deflection delta_c reaching the vehicle (Eq 7)", "rad", min=-math.pi / 2, max=math.pi / 2),
+]
+PLANT_OUTPUTS: list[SignalSpec] = [
+    SignalSpec("z", "Depth z, positive down (Eq 1)", "m"),
+    SignalSpec("theta", "Pitch angle theta (Eq 1)", "rad"),
+    SignalSpec("w", "Body-z velocity w (Eq 2)", "m/s"),
+    SignalSpec("q", "Pitch rate q (Eq 2)", "rad/s"),
+    SignalSpec("alpha_c", "Cavitator angle of attack (Eq 7), from the state and the current input", "rad"),
+    SignalSpec("alpha_f", "Fin angle of attack (Eq 15), from the state and the current input", "rad"),
+    SignalSpec("F_plane", "Planing force on the body z axis (Eq 9, selected reading)", "N"),
+    SignalSpec("M_plane", "Planing moment about the cavitator (Eq 9, selected reading)", "N.m"),
+    SignalSpec("planing_contact", "True while the tail touches the cavity wall (Eqs 10, 13)", kind=bool, start=False),
+]
+
+
+def plant_output_values(x: tuple, delta_f: float, delta_c: float, config: PlantConfig) -> tuple:
+    """The plant's outputs in the order of :data:`PLANT_OUTPUTS`."""
+    return tuple(x) + tuple(plant_outputs(x, delta_f, delta_c, config.vehicle, config.planing_model))

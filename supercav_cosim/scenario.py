@@ -1,0 +1,275 @@
+"""Scenario files: TOML in ``scenarios/``, validated into a :class:`Scenario`.
+
+Layout (every table but ``[simulation]`` is optional; every key has the default of Table 1 / Section 4)::
+
+    description = "free text"
+    [simulation]   start, stop, step (communication step h), laws = ["ftc", "backstepping"], coupling
+    [plant]        plant FMU parameters: Table 1 names (g m R_n R L C_x0 n V sigma rho),
+                   planing_model ("paper" | "restoring" | "off"), substeps, z0 theta0 w0 q0
+    [controller]   gains: kappa1_1 kappa1_2 kappa2_1 kappa2_2 lambda gamma epsilon0 rho_hat0_1
+                   rho_hat0_2 boundary_layer
+    [controller.nominal]  the controller's nominal vehicle: Table 1 names and planing_model
+    [reference]    kind ("setpoint" | "step" | "ramp" | "sine"), z theta w q time z_final rate
+                   amplitude omega phase
+    [faults.fin], [faults.cavitator]  u_max, and sub-tables rate_limit, effectiveness, bias, stuck
+    [metrics]      windows = [[t0, t1], ...], tolerance = {z = .., theta = .., w = .., q = ..}
+    [fmus]         plant, controller, faults: paths of FMUs to use instead of the built ones
+
+The keys below ``[plant]``, ``[controller]`` (with ``nominal.`` and ``reference.`` prefixes) and
+``[faults]`` are, joined with dots, exactly the FMU parameter names, so a scenario section is the
+parameter set of one component.  Angles are in radians, as everywhere in the project.
+
+Every error is a :class:`ScenarioError` naming the file, the key and the value.
+"""
+from __future__ import annotations
+
+import math
+try:
+    import tomllib
+except ImportError:  # Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef]
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from .control import CONTROLLER_TABLE, LAWS, ControllerConfig
+from .faults import FAULT_TABLE, FaultConfig
+from .parameters import ParameterError, ParameterSpec
+from .plant import PLANT_TABLE, PlantConfig
+
+COUPLINGS = ("gauss-seidel", "jacobi")
+SIGNALS = ("z", "theta", "w", "q")
+#: Default recovery tolerances: the paper's 5e-4 m for z (Fig 9); for the others, about what Figs 11-16
+#: show as "converged" (0.01 deg, 1 mm/s, 0.01 deg/s).
+DEFAULT_TOLERANCE = {"z": 5e-4, "theta": 1.745e-4, "w": 1e-3, "q": 1.745e-4}
+
+
+class ScenarioError(ValueError):
+    """A bad scenario: ``str()`` is the one-line message ``FILE: KEY = VALUE: reason``."""
+
+    def __init__(self, source: str, key: str, value: Any, reason: str):
+        self.source, self.key, self.value, self.reason = source, key, value, reason
+        super().__init__(f"{source}: {key} = {value!r}: {reason}" if key else f"{source}: {reason}")
+
+
+@dataclass(frozen=True)
+class MetricsConfig:
+    """Which windows and tolerances metrics.json uses."""
+
+    windows: tuple[tuple[float, float], ...] = ()
+    tolerance: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_TOLERANCE))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario.  ``*_values`` are complete FMU parameter sets (enumerations as integers)."""
+
+    path: Path
+    name: str
+    description: str
+    start: float
+    stop: float
+    step: float
+    laws: tuple[str, ...]
+    coupling: str
+    plant_values: Mapping[str, Any]
+    controller_values: Mapping[str, Any]
+    fault_values: Mapping[str, Any]
+    metrics: MetricsConfig
+    fmus: Mapping[str, Path]
+
+    @property
+    def plant(self) -> PlantConfig:
+        return PlantConfig.from_values(self.plant_values)
+
+    @property
+    def faults(self) -> FaultConfig:
+        return FaultConfig.from_values(self.fault_values)
+
+    def controller(self, law: str) -> ControllerConfig:
+        return ControllerConfig.from_values({**self.controller_values, "law": LAWS[law]})
+
+    def component_parameters(self, law: str) -> dict[str, dict[str, Any]]:
+        """Parameter values per component instance (plant, controller, faults) for one law."""
+        return {"plant": dict(self.plant_values),
+                "controller": {**self.controller_values, "law": LAWS[law]},
+                "faults": dict(self.fault_values)}
+
+    def event_times(self) -> list[float]:
+        """Fault onset/end times and the reference's switching time: the grid hits each exactly."""
+        events = self.faults.event_times()
+        ref = self.controller(self.laws[0]).reference
+        if ref.kind in ("step", "ramp"):
+            events.append(ref.time)
+        return sorted(set(events))
+
+
+# ---------------------------------------------------------------------------------------------
+_TOP_KEYS = {"description", "simulation", "plant", "controller", "reference", "faults", "metrics", "fmus"}
+_SIM_KEYS = {"start", "stop", "step", "laws", "coupling"}
+
+
+def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _number(source: str, key: str, value: Any, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(source, key, value, "expected a number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ScenarioError(source, key, value, "must be finite")
+    if positive and value <= 0.0:
+        raise ScenarioError(source, key, value, "must be > 0")
+    return value
+
+
+def _params(source: str, section: str, table: Mapping[str, ParameterSpec], given: Mapping[str, Any],
+            rename: Mapping[str, str] | None = None) -> dict[str, Any]:
+    """Check the flat ``given`` values against ``table``; errors name ``section.key``."""
+    values = {name: spec.default for name, spec in table.items()}
+    for key, value in given.items():
+        name = rename(key) if rename else key
+        if name not in table:
+            raise ScenarioError(source, f"{section}.{key}", value, "unknown key")
+        try:
+            values[name] = table[name].check(value)
+        except ParameterError as e:
+            raise ScenarioError(source, f"{section}.{key}", value, e.reason) from None
+    return values
+
+
+def _set_override(raw: dict, assignment: str, source: str) -> None:
+    """Apply ``key.path=value`` to the raw TOML dict; value is a TOML literal or a bare string."""
+    if "=" not in assignment:
+        raise ScenarioError(source, "--set", assignment, "expected KEY=VALUE")
+    key, text = (s.strip() for s in assignment.split("=", 1))
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text
+    parts = key.split(".")
+    node = raw
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise ScenarioError(source, "--set", assignment, f"{p} is not a table")
+    node[parts[-1]] = value
+
+
+def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Read and validate a scenario file; ``overrides`` are ``key=value`` strings (``--set``)."""
+    path = Path(path)
+    source = str(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ScenarioError(source, "", None, "no such file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ScenarioError(source, "", None, f"not valid TOML: {e}") from None
+    for o in overrides:
+        _set_override(raw, o, source)
+    if overrides:
+        source = f"{source} (with --set {' '.join(overrides)})"
+    for k, v in raw.items():
+        if k not in _TOP_KEYS:
+            raise ScenarioError(source, k, v, f"unknown key (expected one of {sorted(_TOP_KEYS)})")
+        if k != "description" and not isinstance(v, dict):
+            raise ScenarioError(source, k, v, "expected a table")
+    description = raw.get("description", "")
+    if not isinstance(description, str):
+        raise ScenarioError(source, "description", description, "expected a string")
+
+    sim = raw.get("simulation", {})
+    for k, v in sim.items():
+        if k not in _SIM_KEYS:
+            raise ScenarioError(source, f"simulation.{k}", v, f"unknown key (expected one of {sorted(_SIM_KEYS)})")
+    start = _number(source, "simulation.start", sim.get("start", 0.0))
+    if "stop" not in sim:
+        raise ScenarioError(source, "simulation.stop", None, "missing")
+    stop = _number(source, "simulation.stop", sim["stop"])
+    if stop <= start:
+        raise ScenarioError(source, "simulation.stop", stop, f"must be > simulation.start = {start:g}")
+    step = _number(source, "simulation.step", sim.get("step", 1e-3), positive=True)
+    if step > stop - start:
+        raise ScenarioError(source, "simulation.step", step, f"must be <= stop - start = {stop - start:g}")
+    laws = sim.get("laws", ["ftc"])
+    if isinstance(laws, str):
+        laws = [laws]
+    if not isinstance(laws, list) or not laws or any(l not in LAWS for l in laws) or len(set(laws)) != len(laws):
+        raise ScenarioError(source, "simulation.laws", laws, f"expected a list of distinct names from {list(LAWS)}")
+    coupling = sim.get("coupling", "gauss-seidel")
+    if coupling not in COUPLINGS:
+        raise ScenarioError(source, "simulation.coupling", coupling, f"expected one of {list(COUPLINGS)}")
+
+    plant_values = _params(source, "plant", PLANT_TABLE, _flatten(raw.get("plant", {})))
+    controller_given = _flatten(raw.get("controller", {}))
+    if "law" in controller_given:
+        raise ScenarioError(source, "controller.law", controller_given["law"], "set the laws in simulation.laws")
+    controller_values = _params(source, "controller", CONTROLLER_TABLE, controller_given)
+    ref_given = _flatten(raw.get("reference", {}))
+    if ref_given.get("kind") == "external":
+        raise ScenarioError(source, "reference.kind", "external", "a scenario needs a built-in reference")
+    controller_values.update(
+        {k: v for k, v in _params(source, "reference", CONTROLLER_TABLE, ref_given,
+                                  rename=lambda k: f"reference.{k}").items() if k.startswith("reference.")})
+    controller_values.pop("law")
+    fault_values = _params(source, "faults", FAULT_TABLE, _flatten(raw.get("faults", {})))
+
+    metrics = _metrics(source, raw.get("metrics", {}))
+    fmus = {}
+    for k, v in raw.get("fmus", {}).items():
+        if k not in ("plant", "controller", "faults"):
+            raise ScenarioError(source, f"fmus.{k}", v, "unknown key (expected plant, controller or faults)")
+        if not isinstance(v, str):
+            raise ScenarioError(source, f"fmus.{k}", v, "expected a path")
+        p = (path.parent / v).resolve()
+        if not p.is_file():
+            raise ScenarioError(source, f"fmus.{k}", v, f"no such FMU ({p})")
+        fmus[k] = p
+
+    scenario = Scenario(path=path, name=path.stem, description=description, start=start, stop=stop, step=step,
+                        laws=tuple(laws), coupling=coupling, plant_values=plant_values,
+                        controller_values=controller_values, fault_values=fault_values, metrics=metrics, fmus=fmus)
+    # Cross-field checks of the blocks (cavity geometry, fault windows), naming the key that caused them.
+    for prefix, build in (("plant.", lambda: scenario.plant), ("faults.", lambda: scenario.faults),
+                          ("controller.nominal.", lambda: scenario.controller(laws[0]))):
+        try:
+            build()
+        except ParameterError as e:
+            raise ScenarioError(source, prefix + e.name, e.value, e.reason) from None
+    return scenario
+
+
+def _metrics(source: str, table: Mapping[str, Any]) -> MetricsConfig:
+    windows = []
+    tol = dict(DEFAULT_TOLERANCE)
+    for k, v in table.items():
+        if k == "windows":
+            if not isinstance(v, list):
+                raise ScenarioError(source, "metrics.windows", v, "expected a list of [t0, t1] pairs")
+            for w in v:
+                if not (isinstance(w, list) and len(w) == 2):
+                    raise ScenarioError(source, "metrics.windows", w, "expected a [t0, t1] pair")
+                t0 = _number(source, "metrics.windows", w[0])
+                t1 = _number(source, "metrics.windows", w[1])
+                if t1 <= t0:
+                    raise ScenarioError(source, "metrics.windows", w, "need t0 < t1")
+                windows.append((t0, t1))
+        elif k == "tolerance":
+            if not isinstance(v, dict):
+                raise ScenarioError(source, "metrics.tolerance", v, "expected a table")
+            for s, x in v.items():
+                if s not in SIGNALS:
+                    raise ScenarioError(source, f"metrics.tolerance.{s}", x, f"unknown signal (expected {SIGNALS})")
+                tol[s] = _number(source, f"metrics.tolerance.{s}", x, positive=True)
+        else:
+            raise ScenarioError(source, f"metrics.{k}", v, "unknown key (expected windows or tolerance)")
+    return MetricsConfig(tuple(windows), tol)
