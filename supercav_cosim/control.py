@@ -70,7 +70,7 @@ def switching_term(e2: float, boundary_layer: float) -> float:
     """sign(e2) of Xi(e2) in (31), or sat(e2/phi) with a boundary layer phi > 0."""
     if boundary_layer > 0.0:
         return max(-1.0, min(1.0, e2 / boundary_layer))
-    return (e2 > 0.0) - (e2 < 0.0)
+    return 1.0 if e2 > 0.0 else (-1.0 if e2 < 0.0 else 0.0)
 
 
 def _control(x: tuple, ref: RefSample, model: NominalModel, gains: ControlGains,

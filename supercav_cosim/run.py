@@ -1,0 +1,74 @@
+"""Command line: run scenarios and write results.
+
+    python -m supercav_cosim.run SCENARIO.toml [SCENARIO.toml ...] --out DIR
+        [--engine monolithic] [--coupling gauss-seidel|jacobi] [--set key=value ...] [--quiet]
+
+Writes DIR/<scenario stem>/<law>.csv for each law and DIR/<scenario stem>/metrics.json.
+Exit status: 0 on success, 2 for a bad scenario or option (one line on stderr, no traceback),
+1 when a simulation fails.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .scenario import COUPLINGS, ScenarioError, load_scenario
+
+ENGINES = ("monolithic",)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m supercav_cosim.run", description=__doc__.split("\n\n")[0])
+    p.add_argument("scenarios", nargs="+", metavar="SCENARIO.toml", help="scenario file(s)")
+    p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results)")
+    p.add_argument("--engine", choices=ENGINES, default="monolithic",
+                   help="monolithic: the in-process library closed loop (default)")
+    p.add_argument("--coupling", choices=COUPLINGS, default=None,
+                   help="co-simulation coupling order (default: the scenario's, else gauss-seidel)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key, e.g. --set plant.sigma=0.031 (repeatable)")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    return p
+
+
+def run_scenario(path: str | Path, out: str | Path, engine: str = "monolithic", coupling: str | None = None,
+                 overrides: list[str] | tuple[str, ...] = (), quiet: bool = True) -> Path:
+    """Load, simulate every law of the scenario and write its results; return the result folder."""
+    from .results import write_results
+
+    scenario = load_scenario(path, overrides)
+    coupling = coupling or scenario.coupling
+    trajectories = {}
+    t0 = time.perf_counter()
+    for law in scenario.laws:
+        if engine == "monolithic":
+            from .monolithic import simulate
+            trajectories[law] = simulate(scenario, law)
+        else:
+            from .master import simulate_cosim
+            trajectories[law] = simulate_cosim(scenario, law, coupling=coupling, progress=not quiet)
+    extra = {"engine": engine, "coupling": coupling if engine == "cosim" else None,
+             "wall_time_s": round(time.perf_counter() - t0, 3)}
+    return write_results(out, scenario, trajectories, extra)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        for path in args.scenarios:
+            folder = run_scenario(path, args.out, args.engine, args.coupling, args.set, args.quiet)
+            if not args.quiet:
+                print(f"{path}: results in {folder}/")
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
