@@ -12,3 +12,10 @@ if str(ROOT) not in sys.path:
 @pytest.fixture(scope="session")
 def root() -> Path:
     return ROOT
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory):
+    """The three FMUs, built once per test session from the current sources."""
+    from supercav_cosim.build import build_fmus
+    return build_fmus(tmp_path_factory.mktemp("fmus"))

@@ -209,8 +209,17 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2S
     va_start(ap, message);
     vsnprintf(text, sizeof text, message ? message : "", ap);
     va_end(ap);
+    /* pass the formatted text as the message, '%' doubled, with no variadic arguments: hosts that format it get
+       the text, and hosts that cannot read variadic arguments (ctypes, as in fmpy) get it too */
+    char escaped[2 * sizeof text];
+    size_t j = 0;
+    for (size_t i = 0; text[i] && j + 2 < sizeof escaped; ++i) {
+        if (text[i] == '%') escaped[j++] = '%';
+        escaped[j++] = text[i];
+    }
+    escaped[j] = '\0';
     s->host.logger(s->host.componentEnvironment, instance ? instance : s->instance_name, status,
-                   category ? category : "", "%s", text);
+                   category ? category : "", escaped);
 }
 
 static fmi2Status checked(ShimComponent *s, fmi2Status status)

@@ -1,0 +1,58 @@
+"""Low-level FMU access for the tests: an fmpy FMU2Slave with a logger that records messages."""
+from __future__ import annotations
+
+import shutil
+import tempfile
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+
+
+class Instance:
+    """One instance of an FMU; ``log`` collects (status, category, message) of every logger call."""
+
+    def __init__(self, path, name="instance", unzip_dir=None, logging_on=False):
+        self.md = read_model_description(str(path))
+        self.own_dir = unzip_dir is None
+        self.dir = unzip_dir or extract(str(path), tempfile.mkdtemp(prefix="fmu_"))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.log: list[tuple[int, str, str]] = []
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+
+        def record(env, instance, status, category, message):
+            self.log.append((status, category.decode(), message.decode()))
+
+        self._logger = fmi2CallbackLoggerTYPE(record)
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = self._logger
+        self.callbacks.allocateMemory = defaultCallbacks.allocateMemory
+        self.callbacks.freeMemory = defaultCallbacks.freeMemory
+        self.fmu.instantiate(callbacks=self.callbacks, loggingOn=logging_on)
+
+    def set(self, **values):
+        for name, v in values.items():
+            name = name.replace("__", ".")
+            if isinstance(v, bool):
+                self.fmu.setBoolean([self.vr[name]], [v])
+            elif isinstance(v, int):
+                self.fmu.setInteger([self.vr[name]], [v])
+            else:
+                self.fmu.setReal([self.vr[name]], [float(v)])
+
+    def get(self, *names):
+        return self.fmu.getReal([self.vr[n] for n in names])
+
+    def initialize(self, start=0.0, **params):
+        self.fmu.setupExperiment(startTime=start)
+        self.fmu.enterInitializationMode()
+        self.set(**params)
+        self.fmu.exitInitializationMode()
+
+    def errors(self):
+        return [m for s, c, m in self.log if s >= 3]
+
+    def free(self):
+        self.fmu.freeInstance()
+        if self.own_dir:
+            shutil.rmtree(self.dir, ignore_errors=True)

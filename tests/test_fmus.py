@@ -1,0 +1,361 @@
+"""The three FMUs: valid, equal to the library, robust to bad input, independent, resettable, restorable."""
+import math
+import os
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+
+from fmi_helpers import Instance
+from supercav_cosim.build import fmus_are_current
+from supercav_cosim.monolithic import simulate
+from supercav_cosim.plant import rk4_step
+from supercav_cosim.scenario import load_scenario
+from supercav_cosim.vehicle import VehicleParams
+
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = ["SupercavitatingVehicle", "AdaptiveFTCController", "ActuatorFaultInjector"]
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fmpy_validator_finds_no_problem(fmus, model):
+    assert validate_fmu(str(fmus[model])) == []
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_model_description_is_complete(fmus, model):
+    md = read_model_description(str(fmus[model]))
+    assert md.coSimulation.canHandleVariableCommunicationStepSize
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    assert md.defaultExperiment.stopTime == "20.0" or float(md.defaultExperiment.stopTime) == 20.0
+    units = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        assert v.description, v.name
+        if v.type == "Real" and v.name not in ("m", "n", "C_x0", "sigma") and v.causality != "local":
+            assert v.unit in units or v.unit == "1", v.name
+    by_name = {v.name: v for v in md.modelVariables}
+    assert {u.variable.name for u in md.outputs} == {v.name for v in md.modelVariables if v.causality == "output"}
+    assert {u.variable.name for u in md.initialUnknowns} == {u.variable.name for u in md.outputs}
+    if model == "SupercavitatingVehicle":
+        assert by_name["V"].unit == "m/s" and float(by_name["V"].min) == 0.0
+        assert by_name["theta"].unit == "rad"
+        deps = {u.variable.name: [d.name for d in u.dependencies] for u in md.outputs}
+        assert deps["alpha_c"] == ["delta_c"] and deps["alpha_f"] == ["delta_f"] and deps["z"] == []
+    if model == "ActuatorFaultInjector":
+        assert by_name["fin.u_max"].start == "INF"
+
+
+def test_build_marks_fmus_current_and_is_fast(fmus):
+    assert fmus_are_current(Path(fmus[MODELS[0]]).parent)
+    names = zipfile.ZipFile(fmus[MODELS[0]]).namelist()
+    assert "binaries/linux64/SupercavitatingVehicle.so" in names
+    assert "binaries/linux64/SupercavitatingVehicle-pythonfmu.so" in names
+    assert not any(n.startswith("resources/supercav_cosim/") for n in names)  # vendored under a hashed name
+
+
+# ---------------------------------------------------------------------------------------------
+# Each FMU alone against the library
+# ---------------------------------------------------------------------------------------------
+def test_plant_fmu_equals_the_library(fmus):
+    x0 = {"theta0": -0.0174533, "w0": 3.0, "q0": 0.0174533}
+    inp = np.array([(0.0, 0.1, -0.03), (1.0, 0.1, -0.03)],
+                   dtype=[("time", float), ("delta_f", float), ("delta_c", float)])
+    r = simulate_fmu(str(fmus["SupercavitatingVehicle"]), stop_time=0.5, step_size=0.01, output_interval=0.01,
+                     input=inp, start_values={**x0, "substeps": 2}, output=["z", "theta", "w", "q"])
+    x = (0.0, x0["theta0"], x0["w0"], x0["q0"])
+    expected = [x]
+    for _ in range(50):
+        x = rk4_step(x, 0.1, -0.03, 0.01, 2, VehicleParams(), "paper")
+        expected.append(x)
+    got = np.column_stack([r[c] for c in ("z", "theta", "w", "q")])
+    # fmpy accumulates its communication times, so h differs from 0.01 in the last bits: round-off, ~1e-12
+    assert np.max(np.abs(got - np.array(expected))) < 1e-11
+
+
+@pytest.fixture(scope="module")
+def reference_run():
+    s = load_scenario(ROOT / "scenarios" / "paper_step_faults.toml", ["simulation.stop=6.0"])
+    return s, simulate(s, "ftc")
+
+
+def _table(traj, columns, names):
+    n = len(traj.time) - 1  # the inputs at the communication points t_0 .. t_{N-1}
+    dtype = [("time", float)] + [(nm, float) for nm in names]
+    rows = [tuple([traj.time[k]] + [traj[c][k] for c in columns]) for k in range(n)]
+    rows.append(tuple([traj.time[-1]] + [traj[c][-1] for c in columns]))
+    return np.array(rows, dtype=dtype)
+
+
+def test_controller_fmu_equals_the_library(fmus, reference_run):
+    """Fed with the monolithic run's states, the controller FMU computes the same commands.  fmpy records the
+    outputs after each doStep(t_k, h): the command held over [t_k, t_k+1], i.e. the library's sample at t_k."""
+    s, tr = reference_run
+    params = {k: v for k, v in s.component_parameters("ftc")["controller"].items()}
+    inp = _table(tr, ["plant.z", "plant.theta", "plant.w", "plant.q"], ["z", "theta", "w", "q"])
+    out = ["delta_f_cmd", "delta_c_cmd", "rho_hat_1", "rho_hat_2", "epsilon", "z_d"]
+    r = simulate_fmu(str(fmus["AdaptiveFTCController"]), stop_time=6.0, step_size=1e-3, output_interval=1e-3,
+                     input=inp, start_values=params, output=out)
+    for name in out:
+        fmu_values = r[name][1:]
+        lib_values = tr[f"controller.{name}"][:-1]
+        assert np.max(np.abs(fmu_values - lib_values)) <= 1e-9 * max(1.0, np.max(np.abs(lib_values))), name
+
+
+def test_fault_fmu_equals_the_library(fmus, reference_run):
+    s, tr = reference_run
+    params = s.component_parameters("ftc")["faults"]
+    params = {k: v for k, v in params.items() if not (isinstance(v, float) and math.isinf(v))}
+    inp = _table(tr, ["controller.delta_f_cmd", "controller.delta_c_cmd"], ["delta_f_cmd", "delta_c_cmd"])
+    r = simulate_fmu(str(fmus["ActuatorFaultInjector"]), stop_time=6.0, step_size=1e-3, output_interval=1e-3,
+                     input=inp, start_values=params, output=["delta_f", "delta_c", "g_f", "d_c"])
+    for name in ["delta_f", "delta_c", "g_f", "d_c"]:
+        assert np.max(np.abs(r[name][1:] - tr[f"faults.{name}"][:-1])) < 1e-12, name
+
+
+# ---------------------------------------------------------------------------------------------
+# A host with no Python in it
+# ---------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def c_host(tmp_path_factory):
+    import fmpy
+    exe = tmp_path_factory.mktemp("host") / "fmu_host"
+    subprocess.run(["gcc", "-O1", "-Wall", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+                    str(ROOT / "tests" / "c_host" / "fmu_host.c"), "-o", str(exe), "-ldl", "-lm"], check=True)
+    return exe
+
+
+def run_c_host(c_host, fmu, *commands):
+    md = read_model_description(str(fmu))
+    d = extract(str(fmu))
+    try:
+        # a native tool started from a desktop: no PYTHONPATH, no PYTHONHOME, a minimal PATH
+        r = subprocess.run([str(c_host), d, md.coSimulation.modelIdentifier, md.guid, *map(str, commands)],
+                           env={"PATH": "/usr/bin:/bin"}, capture_output=True, text=True, timeout=120)
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+    return r, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def _gets(stdout):
+    return {int(p[1]): (int(p[2]), float(p[3])) for p in (l.split() for l in stdout.splitlines()) if p[0] == "get"}
+
+
+def test_stock_export_library_alone_fails_in_a_c_host(fmus, c_host):
+    """The trap the shim exists for: pythonfmu's export library, loaded directly, needs libpython's symbols."""
+    r, _ = run_c_host(c_host, fmus["SupercavitatingVehicle"])
+    assert "dlopen ok" in r.stdout
+    md = read_model_description(str(fmus["SupercavitatingVehicle"]))
+    d = extract(str(fmus["SupercavitatingVehicle"]))
+    try:
+        r = subprocess.run([str(c_host), d, "SupercavitatingVehicle-pythonfmu", md.guid], env={"PATH": "/usr/bin:/bin"},
+                           capture_output=True, text=True, timeout=60)
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+    assert "undefined symbol: _Py" in r.stdout
+
+
+def test_plant_runs_in_a_c_host(fmus, c_host):
+    """Steps in a process with no Python and no PYTHON* variables; the plant imports math, an extension module
+    of this interpreter (lib-dynload), so the libpython the shim loads is visible to extension modules too."""
+    vr = {v.name: v.valueReference for v in read_model_description(str(fmus["SupercavitatingVehicle"])).modelVariables}
+    r, _ = run_c_host(c_host, fmus["SupercavitatingVehicle"], "instantiate", "p", "set", vr["theta0"], -0.0174533,
+                      "set", vr["w0"], 3.0, "set", vr["q0"], 0.0174533, "init", 0, "set", vr["delta_f"], 0.1, "set", vr["delta_c"], -0.03,
+                      "step", 50, 0.01, *sum((["get", vr[n]] for n in ("z", "theta", "w", "q")), []), "free")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "dlopen ok" in r.stdout and "step 0" in r.stdout
+    x = (0.0, -0.0174533, 3.0, 0.0174533)
+    for _ in range(50):
+        x = rk4_step(x, 0.1, -0.03, 0.01, 1, VehicleParams(), "paper")
+    got = _gets(r.stdout)
+    for name, expected in zip(("z", "theta", "w", "q"), x):
+        status, value = got[vr[name]]
+        assert status == 0 and math.isfinite(value) and value == pytest.approx(expected, rel=1e-12, abs=1e-14)
+
+
+@pytest.mark.parametrize("model,inputs,outputs", [
+    ("AdaptiveFTCController", {"z": 0.0, "theta": -0.0174533, "w": 3.0, "q": 0.0174533},
+     ["delta_f_cmd", "delta_c_cmd", "rho_hat_1", "epsilon"]),
+    ("ActuatorFaultInjector", {"delta_f_cmd": 0.2, "delta_c_cmd": -0.1}, ["delta_f", "delta_c", "g_f"]),
+])
+def test_controller_and_faults_run_in_a_c_host(fmus, c_host, model, inputs, outputs):
+    vr = {v.name: v.valueReference for v in read_model_description(str(fmus[model])).modelVariables}
+    cmds = ["instantiate", "a", "init", 0]
+    for n, v in inputs.items():
+        cmds += ["set", vr[n], v]
+    cmds += ["step", 100, 0.001] + sum((["get", vr[n]] for n in outputs), []) + ["free"]
+    r, _ = run_c_host(c_host, fmus[model], *cmds)
+    assert r.returncode == 0, r.stdout + r.stderr
+    got = _gets(r.stdout)
+    assert all(got[vr[n]][0] == 0 and math.isfinite(got[vr[n]][1]) for n in outputs), r.stdout
+    if model == "ActuatorFaultInjector":
+        assert got[vr["delta_f"]][1] == 0.2
+
+
+def test_nan_input_in_a_c_host_is_an_error_that_is_logged(fmus, c_host):
+    vr = {v.name: v.valueReference for v in read_model_description(str(fmus["SupercavitatingVehicle"])).modelVariables}
+    r, _ = run_c_host(c_host, fmus["SupercavitatingVehicle"], "instantiate", "p", "init", 0, "set", vr["delta_f"],
+                      "nan", "set", vr["delta_c"], "inf", "step", 1, 0.01, "free")
+    assert r.returncode == 0
+    assert f"set {vr['delta_f']} 3" in r.stdout and f"set {vr['delta_c']} 3" in r.stdout  # fmi2Error
+    assert "log 3 logStatusError input delta_f = nan" in r.stdout
+    assert "step 0" in r.stdout and "free" in r.stdout  # the instance goes on with the previous inputs
+
+
+# ---------------------------------------------------------------------------------------------
+# Error paths, instances, reset, state
+# ---------------------------------------------------------------------------------------------
+def test_nan_input_is_fmi2_error_not_fatal(fmus):
+    p = Instance(fmus["SupercavitatingVehicle"])
+    p.initialize()
+    with pytest.raises(FMICallException) as e:
+        p.set(delta_f=math.nan)
+    assert e.value.status == 3
+    assert any("input delta_f = nan" in m for m in p.errors())
+    p.fmu.doStep(0.0, 0.01)  # still usable
+    assert all(math.isfinite(v) for v in p.get("z", "theta", "w", "q"))
+    p.free()
+
+
+@pytest.mark.parametrize("model,name,value", [
+    ("SupercavitatingVehicle", "sigma", -0.03), ("SupercavitatingVehicle", "V", math.inf),
+    ("AdaptiveFTCController", "kappa1_1", 0.0), ("AdaptiveFTCController", "nominal.L", -1.0),
+    ("ActuatorFaultInjector", "fin.u_max", -0.1),
+])
+def test_out_of_range_parameter_is_rejected_with_its_name(fmus, model, name, value):
+    inst = Instance(fmus[model])
+    inst.fmu.setupExperiment(startTime=0.0)
+    inst.fmu.enterInitializationMode()
+    with pytest.raises(FMICallException) as e:
+        inst.set(**{name.replace(".", "__"): value})
+    assert e.value.status == 3
+    assert any(f"parameter {name} = " in m for m in inst.errors())
+    inst.fmu.exitInitializationMode()  # the bad value was not applied: defaults are valid
+    inst.free()
+
+
+def test_inconsistent_parameters_fail_initialisation_with_error(fmus):
+    p = Instance(fmus["SupercavitatingVehicle"])
+    p.fmu.setupExperiment(startTime=0.0)
+    p.fmu.enterInitializationMode()
+    p.set(R=0.2)  # in range on its own, wider than the cavity R_c = 0.0902 m
+    with pytest.raises(FMICallException) as e:
+        p.fmu.exitInitializationMode()
+    assert e.value.status == 3
+    assert any("parameter R = 0.2" in m and "cavity radius" in m for m in p.errors())
+    with pytest.raises(FMICallException) as e:
+        p.fmu.doStep(0.0, 0.01)
+    assert e.value.status == 3
+    p.free()  # the host can free the instance afterwards
+
+
+def test_fault_window_with_end_before_onset_fails_initialisation(fmus):
+    f = Instance(fmus["ActuatorFaultInjector"])
+    f.fmu.setupExperiment(startTime=0.0)
+    f.fmu.enterInitializationMode()
+    f.set(fin__bias__onset=5.0, fin__bias__end=4.0)
+    with pytest.raises(FMICallException):
+        f.fmu.exitInitializationMode()
+    assert any("fin.bias.end" in m for m in f.errors())
+    f.free()
+
+
+def test_logging_honours_set_debug_logging_and_categories(fmus):
+    p = Instance(fmus["ActuatorFaultInjector"], logging_on=False)
+    p.initialize()
+    p.fmu.setDebugLogging(True, ["logStatusWarning"])
+    with pytest.raises(FMICallException):
+        p.set(delta_f_cmd=math.inf)
+    # errors are always reported, whatever the categories
+    assert len(p.errors()) == 1 and p.log[-1][1] == "logStatusError"
+    p.free()
+
+
+def test_two_instances_in_one_process_are_independent(fmus):
+    a = Instance(fmus["SupercavitatingVehicle"], "a")
+    b = Instance(fmus["SupercavitatingVehicle"], "b")
+    a.initialize(w0=3.0)
+    b.initialize(w0=-1.0, V=60.0)
+    for inst in (a, b):
+        inst.set(delta_f=0.1, delta_c=-0.03)
+    for k in range(20):
+        a.fmu.doStep(k * 0.01, 0.01)
+        b.fmu.doStep(k * 0.01, 0.01)
+    xa, xb = (0.0, 0.0, 3.0, 0.0), (0.0, 0.0, -1.0, 0.0)
+    for _ in range(20):
+        xa = rk4_step(xa, 0.1, -0.03, 0.01, 1, VehicleParams(), "paper")
+        xb = rk4_step(xb, 0.1, -0.03, 0.01, 1, VehicleParams(V=60.0), "paper")
+    assert a.get("z", "theta", "w", "q") == pytest.approx(xa, rel=1e-12)
+    assert b.get("z", "theta", "w", "q") == pytest.approx(xb, rel=1e-12)
+    a.free()
+    b.free()
+
+
+def test_all_three_fmus_load_into_one_process(fmus):
+    insts = [Instance(fmus[m], m) for m in MODELS]
+    for i in insts:
+        i.initialize()
+        i.fmu.doStep(0.0, 0.001)
+    assert insts[0].get("z") == [0.0] or math.isfinite(insts[0].get("z")[0])
+    assert insts[1].get("epsilon")[0] == 20.0
+    assert insts[2].get("g_f")[0] == 1.0
+    for i in insts:
+        i.free()
+
+
+def test_reset_returns_to_the_instantiated_state(fmus):
+    c = Instance(fmus["AdaptiveFTCController"])
+
+    def run():
+        c.initialize()
+        c.set(z=0.0, theta=-0.0174533, w=3.0, q=0.0174533)
+        for k in range(50):
+            c.fmu.doStep(k * 1e-3, 1e-3)
+        return c.get("delta_f_cmd", "rho_hat_1", "rho_hat_2")
+
+    first = run()
+    c.fmu.reset()
+    assert run() == first
+    c.free()
+
+
+@pytest.mark.parametrize("model,inputs", [
+    ("SupercavitatingVehicle", {"delta_f": 0.1, "delta_c": -0.03}),
+    ("AdaptiveFTCController", {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02}),
+    ("ActuatorFaultInjector", {"delta_f_cmd": 0.3, "delta_c_cmd": -0.1}),
+])
+def test_fmu_state_round_trip_restores_everything(fmus, model, inputs):
+    params = {}
+    if model == "ActuatorFaultInjector":
+        params = {"fin__stuck__enabled": True, "fin__stuck__onset": 0.02, "cavitator__rate_limit__rate": 2.0}
+    inst = Instance(fmus[model])
+    inst.initialize(**params)
+    inst.set(**inputs)
+    outs = [v.name for v in inst.md.modelVariables if v.causality == "output" and v.type == "Real"]
+    for k in range(10):
+        inst.fmu.doStep(k * 0.005, 0.005)
+    state = inst.fmu.getFMUstate()
+    serialized = inst.fmu.serializeFMUstate(state)
+    t = 10 * 0.005
+
+    def advance(n):
+        for k in range(n):
+            inst.set(**{n_: v * (1 + 0.1 * k) for n_, v in inputs.items()})
+            inst.fmu.doStep(t + k * 0.005, 0.005)
+        return inst.get(*outs)
+
+    after = advance(10)
+    inst.fmu.setFMUstate(state)
+    assert advance(10) == after
+    restored = inst.fmu.deSerializeFMUstate(serialized)
+    inst.fmu.setFMUstate(restored)
+    assert advance(10) == after
+    inst.fmu.freeFMUstate(state)
+    inst.fmu.freeFMUstate(restored)
+    inst.free()
