@@ -106,6 +106,11 @@ class SupercavFmu(Fmi2Slave):
             self.register_variable(_variable(
                 sig.kind, sig.name, causality=Fmi2Causality.output, variability=self.output_variability(sig),
                 description=sig.description, getter=lambda i=i: self._output(i)), nested=False)
+        # fast paths of the per-step calls: value reference -> input name / output position
+        by_name = {v.name: vr for vr, v in self.vars.items()}
+        self._input_by_vr = {by_name[s.name]: s.name for s in self.INPUTS if s.kind is float}
+        self._output_by_vr = {by_name[s.name]: i for i, s in enumerate(self.OUTPUTS) if s.kind is float}
+        self._bool_output_by_vr = {by_name[s.name]: i for i, s in enumerate(self.OUTPUTS) if s.kind is bool}
 
     def output_variability(self, sig: SignalSpec) -> Fmi2Variability:
         """discrete for sampled blocks and booleans, continuous otherwise."""
@@ -147,6 +152,21 @@ class SupercavFmu(Fmi2Slave):
             self._outputs = None   # outputs follow the inputs, except those held by a sampled block
 
     def set_real(self, vrs, values):
+        if self.mode == "step":
+            try:  # the per-step call: inputs only (a KeyError sends anything else to the generic path)
+                names = [self._input_by_vr[vr] for vr in vrs]
+            except KeyError:
+                names = None
+            if names is not None:
+                current = self.inputs
+                for name, v in zip(names, values):
+                    if math.isfinite(v):
+                        current[name] = v
+                    else:
+                        self._set_input(name, v)
+                if not self.SAMPLED:
+                    self._outputs = None
+                return
         self._guard("fmi2SetReal", super().set_real, vrs, values)
 
     def set_integer(self, vrs, values):
@@ -155,7 +175,27 @@ class SupercavFmu(Fmi2Slave):
     def set_boolean(self, vrs, values):
         self._guard("fmi2SetBoolean", super().set_boolean, vrs, values)
 
+    def _fast_outputs(self, vrs, index, convert):
+        """The per-step read: outputs only, in step mode; None when the generic path must answer."""
+        if self.mode != "step":
+            return None
+        try:
+            positions = [index[vr] for vr in vrs]
+        except KeyError:
+            return None
+        try:
+            out = self._outputs
+            if out is None:
+                out = self._outputs = self.sample_outputs(self.time, commit=False)
+            return [convert(out[i]) for i in positions]
+        except Exception as e:  # noqa: BLE001 - nothing may escape to pythonfmu (it would be fmi2Fatal)
+            self.error(f"computing outputs failed: {type(e).__name__}: {e}", fatal_to_instance=True)
+            return [convert(0)] * len(vrs)
+
     def get_real(self, vrs):
+        fast = self._fast_outputs(vrs, self._output_by_vr, float)
+        if fast is not None:
+            return fast
         out = self._guard("fmi2GetReal", super().get_real, vrs)
         return out if out is not None else [math.nan] * len(vrs)
 
@@ -164,6 +204,9 @@ class SupercavFmu(Fmi2Slave):
         return out if out is not None else [0] * len(vrs)
 
     def get_boolean(self, vrs):
+        fast = self._fast_outputs(vrs, self._bool_output_by_vr, bool)
+        if fast is not None:
+            return fast
         out = self._guard("fmi2GetBoolean", super().get_boolean, vrs)
         return out if out is not None else [False] * len(vrs)
 
@@ -202,14 +245,18 @@ class SupercavFmu(Fmi2Slave):
                        fatal_to_instance=self.mode == "error")
             return False
 
-        def step():
+        try:
             t = float(current_time)
             held = self.sample_outputs(t, commit=True) if self.SAMPLED else None
             self.advance(t, float(step_size))
             self.time = t + float(step_size)
-            self._outputs = held if self.SAMPLED else None
+            self._outputs = held
             return True
-        return bool(self._guard("fmi2DoStep", step))
+        except ParameterError as e:
+            self.error(f"doStep at t = {current_time}: parameter {e.name} = {e.value!r}: {e.reason}", True)
+        except Exception as e:  # noqa: BLE001 - nothing may escape to pythonfmu (it would be fmi2Fatal)
+            self.error(f"doStep at t = {current_time} failed: {type(e).__name__}: {e}", True)
+        return False
 
     # ---- FMU state -----------------------------------------------------------------------------
     def _get_fmu_state(self) -> dict:

@@ -1,7 +1,7 @@
 """Command line: run scenarios and write results.
 
     python -m supercav_cosim.run SCENARIO.toml [SCENARIO.toml ...] --out DIR
-        [--engine monolithic] [--coupling gauss-seidel|jacobi] [--set key=value ...] [--quiet]
+        [--engine cosim|monolithic] [--coupling gauss-seidel|jacobi] [--set key=value ...] [--quiet]
 
 Writes DIR/<scenario stem>/<law>.csv for each law and DIR/<scenario stem>/metrics.json.
 Exit status: 0 on success, 2 for a bad scenario or option (one line on stderr, no traceback),
@@ -14,17 +14,20 @@ import sys
 import time
 from pathlib import Path
 
+from .master import CosimError
 from .scenario import COUPLINGS, ScenarioError, load_scenario
 
-ENGINES = ("monolithic",)
+ENGINES = ("cosim", "monolithic")
 
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m supercav_cosim.run", description=__doc__.split("\n\n")[0])
     p.add_argument("scenarios", nargs="+", metavar="SCENARIO.toml", help="scenario file(s)")
     p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results)")
-    p.add_argument("--engine", choices=ENGINES, default="monolithic",
-                   help="monolithic: the in-process library closed loop (default)")
+    p.add_argument("--engine", choices=ENGINES, default="cosim",
+                   help="cosim: the three FMUs driven by the fmpy master (default; builds the FMUs in build/ when "
+                        "they are missing or older than their sources); monolithic: the in-process library loop")
+    p.add_argument("--fmu-dir", default=None, metavar="DIR", help="where the FMUs are (default: build/)")
     p.add_argument("--coupling", choices=COUPLINGS, default=None,
                    help="co-simulation coupling order (default: the scenario's, else gauss-seidel)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -33,8 +36,9 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def run_scenario(path: str | Path, out: str | Path, engine: str = "monolithic", coupling: str | None = None,
-                 overrides: list[str] | tuple[str, ...] = (), quiet: bool = True) -> Path:
+def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupling: str | None = None,
+                 overrides: list[str] | tuple[str, ...] = (), quiet: bool = True,
+                 fmu_dir: str | Path | None = None) -> Path:
     """Load, simulate every law of the scenario and write its results; return the result folder."""
     from .results import write_results
 
@@ -48,7 +52,10 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "monolithic", 
             trajectories[law] = simulate(scenario, law)
         else:
             from .master import simulate_cosim
-            trajectories[law] = simulate_cosim(scenario, law, coupling=coupling, progress=not quiet)
+            if not quiet:
+                print(f"{scenario.name}: {law}, {coupling} co-simulation", file=sys.stderr)
+            trajectories[law] = simulate_cosim(scenario, law, coupling=coupling, fmu_dir=fmu_dir,
+                                               progress=not quiet)
     extra = {"engine": engine, "coupling": coupling if engine == "cosim" else None,
              "wall_time_s": round(time.perf_counter() - t0, 3)}
     return write_results(out, scenario, trajectories, extra)
@@ -58,12 +65,15 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         for path in args.scenarios:
-            folder = run_scenario(path, args.out, args.engine, args.coupling, args.set, args.quiet)
+            folder = run_scenario(path, args.out, args.engine, args.coupling, args.set, args.quiet, args.fmu_dir)
             if not args.quiet:
                 print(f"{path}: results in {folder}/")
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except CosimError as e:
+        print(f"error: co-simulation failed: {e}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
