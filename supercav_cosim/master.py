@@ -183,30 +183,41 @@ class _Instance:
         self._get_bool = f.dll.fmi2GetBoolean
         self._step = f.dll.fmi2DoStep
         self.c = f.component
+        self.calls = 0
 
     def set_inputs(self) -> None:
-        if self.n_in and self._set(self.c, self.in_vr, self.n_in, self.in_val) > 1:
-            raise CosimError(f"{self.name}: fmi2SetReal failed")
+        if self.n_in:
+            self.calls += 1
+            if self._set(self.c, self.in_vr, self.n_in, self.in_val) > 1:
+                raise CosimError(f"{self.name}: fmi2SetReal failed")
 
     def read_outputs(self) -> None:
-        if self.n_out and self._get(self.c, self.out_vr, self.n_out, self.out_val) > 1:
-            raise CosimError(f"{self.name}: fmi2GetReal failed")
-        if self.n_bool and self._get_bool(self.c, self.bool_vr, self.n_bool, self.bool_val) > 1:
-            raise CosimError(f"{self.name}: fmi2GetBoolean failed")
+        if self.n_out:
+            self.calls += 1
+            if self._get(self.c, self.out_vr, self.n_out, self.out_val) > 1:
+                raise CosimError(f"{self.name}: fmi2GetReal failed")
+        if self.n_bool:
+            self.calls += 1
+            if self._get_bool(self.c, self.bool_vr, self.n_bool, self.bool_val) > 1:
+                raise CosimError(f"{self.name}: fmi2GetBoolean failed")
 
     def keep_for_record(self) -> None:
         ctypes.memmove(self.rec_val, self.out_val, ctypes.sizeof(self.out_val))
         ctypes.memmove(self.rec_bool, self.bool_val, ctypes.sizeof(self.bool_val))
 
     def do_step(self, t: float, h: float) -> None:
+        self.calls += 1
         if self._step(self.c, t, h, 1) > 1:
             raise CosimError(f"{self.name}: fmi2DoStep({t:.17g}, {h:.17g}) failed")
 
 
 def run_system(system: System, start: float, stop: float, step: float, events: Sequence[float] = (),
                coupling: str = "gauss-seidel", record: Sequence[str] | None = None,
-               progress: bool = False) -> Trajectory:
-    """Co-simulate ``system`` and return the recorded outputs (``instance.output`` columns)."""
+               progress: bool = False, stats: dict | None = None) -> Trajectory:
+    """Co-simulate ``system`` and return the recorded outputs (``instance.output`` columns).
+
+    ``stats``, if given, receives ``steps`` and ``fmi_calls_per_step`` (set/get/doStep in the stepping loop).
+    """
     if coupling not in ("gauss-seidel", "jacobi"):
         raise CosimError(f"unknown coupling {coupling!r}")
     names = [c.name for c in system.components]
@@ -228,7 +239,7 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
         if record is None:
             record = [f"{n}.{v.name}" for n, i in insts.items() for v in i.md.modelVariables
                       if v.causality == "output"]
-        return _run(insts, system, grid, coupling, list(record), messages, progress)
+        return _run(insts, system, grid, coupling, list(record), messages, progress, stats)
     except Exception as e:
         if messages and not isinstance(e, CosimError):
             raise CosimError(f"{e}; FMU messages: {' | '.join(messages[-5:])}") from e
@@ -247,7 +258,7 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
 
 
 def _run(insts: dict[str, _Instance], system: System, grid: list[float], coupling: str, record: list[str],
-         messages: list[str], progress: bool) -> Trajectory:
+         messages: list[str], progress: bool, stats: dict | None) -> Trajectory:
     order = [insts[c.name] for c in system.components]
     # what each component must read (connections + recorded) and write (connections)
     reads: dict[str, list[str]] = {n: [] for n in insts}
@@ -306,6 +317,7 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
         inst.read_outputs()
 
     data = np.empty((len(grid), len(record)))
+    calls_before = sum(i.calls for i in order)
     continuous = [i for i in order if not i.sampled]
     ticker = _Progress(grid[-1] - t0) if progress else None
     step_fn = _gauss_seidel_step if coupling == "gauss-seidel" else _jacobi_step
@@ -320,6 +332,9 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
         store_row(data[k])
         if ticker:
             ticker.update(t + h - t0)
+    if stats is not None:
+        stats["steps"] = len(grid) - 1
+        stats["fmi_calls_per_step"] = (sum(i.calls for i in order) - calls_before) / (len(grid) - 1)
     for inst in continuous:
         inst.keep_for_record()
     store_row(data[-1])
@@ -384,7 +399,7 @@ class _Progress:
 
 # ---------------------------------------------------------------------------------------------
 def simulate_cosim(scenario, law: str, coupling: str = "gauss-seidel", fmu_dir: str | Path | None = None,
-                   progress: bool = False) -> Trajectory:
+                   progress: bool = False, stats: dict | None = None) -> Trajectory:
     """Co-simulate the scenario's loop; columns as the monolithic engine's (results.COLUMNS)."""
     from .build import ROOT, build_fmus, fmus_are_current
 
@@ -393,4 +408,4 @@ def simulate_cosim(scenario, law: str, coupling: str = "gauss-seidel", fmu_dir: 
         build_fmus(fmu_dir, quiet=not progress)
     system = loop_system(scenario, law, fmu_dir)
     return run_system(system, scenario.start, scenario.stop, scenario.step, scenario.event_times(), coupling,
-                      record=COLUMNS[1:], progress=progress)
+                      record=COLUMNS[1:], progress=progress, stats=stats)
