@@ -1,0 +1,24 @@
+"""The report writes the paper's figures and a claims table whose numbers come from the runs."""
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_report_writes_figures_and_claims(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "supercav_cosim.report", "--out", str(tmp_path), "--engine",
+                        "monolithic"], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert r.returncode == 0, r.stderr
+    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert len(pngs) == 12 and pngs[0].startswith("fig05_06") and pngs[-1].startswith("fig24")
+    assert all((tmp_path / p).stat().st_size > 10_000 for p in pngs)
+    text = (tmp_path / "REPRODUCTION.md").read_text()
+    rows = [l for l in text.splitlines() if re.match(r"\| [0-9]", l)]
+    assert len(rows) >= 9
+    assert all(l.rstrip().endswith(("reproduced |", "x the claim) |", "later) |", "partly |")) for l in rows)
+    # the FTC-versus-backstepping claim is supported by the project's numbers (tests/test_monolithic.py)
+    assert any("tracks better" in l and l.rstrip().endswith("| reproduced |") for l in rows)
+    for png in pngs:
+        assert f"]({png})" in text
