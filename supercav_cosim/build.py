@@ -2,9 +2,11 @@
 
 Each FMU is built by pythonfmu from its slave in ``fmu_src/`` and then completed:
 
-* the library modules the slave uses are vendored into ``resources/`` under a package name that carries a hash
-  of the sources (``_supercav_<hash>``), and the slave module gets the same suffix, so FMUs of different builds,
-  and a host that has ``supercav_cosim`` imported itself, never share module objects;
+* the library modules the slave uses are vendored into ``resources/`` under a package name that carries the
+  model and a hash of the sources (``_supercav_<model>_<hash>``), and the slave module gets the same suffix, so
+  two FMUs, FMUs of different builds, and a host that has ``supercav_cosim`` imported itself never share module
+  objects (a package shared by name would keep the search path of the first FMU loaded, which a host may
+  already have deleted);
 * ``binaries/linux64/<id>.so`` is the native shim (``native/fmu_shim.c``) that makes libpython available to any
   host and forwards to pythonfmu's export library, which sits beside it as ``<id>-pythonfmu.so``;
   ``resources/python.cfg`` names the interpreter the shim loads;
@@ -62,6 +64,11 @@ def source_hash() -> str:
     return h.hexdigest()[:10]
 
 
+def vendored_package(model: str, digest: str) -> str:
+    """Name of the library package inside the FMU ``model``."""
+    return f"_supercav_{model}_{digest}"
+
+
 def fmu_paths(out: str | Path) -> dict[str, Path]:
     """Model identifier -> FMU path in ``out``."""
     return {model: Path(out) / f"{model}.fmu" for model in SLAVES.values()}
@@ -69,8 +76,9 @@ def fmu_paths(out: str | Path) -> dict[str, Path]:
 
 def fmus_are_current(out: str | Path) -> bool:
     """True when every FMU in ``out`` exists and was built from the current sources."""
-    marker = f"resources/_supercav_{source_hash()}/"
-    for path in fmu_paths(out).values():
+    digest = source_hash()
+    for model, path in fmu_paths(out).items():
+        marker = f"resources/{vendored_package(model, digest)}/"
         if not path.is_file():
             return False
         try:
@@ -202,29 +210,32 @@ def build_fmus(out: str | Path = ROOT / "build", quiet: bool = True) -> dict[str
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     digest = source_hash()
-    package = f"_supercav_{digest}"
     export_lib = Path(sys.modules["pythonfmu"].__file__).parent / "resources/binaries/linux64/libpythonfmu-export.so"
     built = {}
     with tempfile.TemporaryDirectory(prefix="supercav_build_") as tmp:
         tmp = Path(tmp)
-        pkg = tmp / "src" / package  # beside the slave script: pythonfmu imports it from there
-        pkg.mkdir(parents=True)
-        for m in FMU_MODULES:
-            shutil.copy2(PACKAGE_DIR / m, pkg / m)
         shim = tmp / "shim.so"
         for slave_file, model in SLAVES.items():
+            package = vendored_package(model, digest)
+            pkg = tmp / model / "src" / package  # beside the slave script: pythonfmu imports it from there
+            pkg.mkdir(parents=True)
+            for m in FMU_MODULES:
+                shutil.copy2(PACKAGE_DIR / m, pkg / m)
             compile_shim(shim, f"{model}-pythonfmu.so")
             module = f"{Path(slave_file).stem}_{digest}"
             src = (FMU_SRC / slave_file).read_text(encoding="utf-8")
-            script = tmp / "src" / f"{module}.py"
-            script.parent.mkdir(exist_ok=True)
+            script = pkg.parent / f"{module}.py"
             script.write_text(src.replace("supercav_cosim.", f"{package}."), encoding="utf-8")
-            raw = Path(FmuBuilder.build_FMU(script, dest=tmp / "raw", project_files=[pkg]))
+            raw = Path(FmuBuilder.build_FMU(script, dest=tmp / model / "raw", project_files=[pkg]))
             sys.path.insert(0, str(pkg.parent))
             try:
                 cls = getattr(_import_script(script), model)
             finally:
-                sys.path.remove(str(pkg.parent))
+                # forget what building imported, so an FMU loaded into this process imports its own resources
+                while str(pkg.parent) in sys.path:
+                    sys.path.remove(str(pkg.parent))
+                for name in [n for n in sys.modules if n in (package, module) or n.startswith(package + ".")]:
+                    del sys.modules[name]
             final = out / f"{model}.fmu"
             partial = out / f".{model}.fmu.tmp"
             with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:

@@ -3,6 +3,7 @@ import math
 import os
 import shutil
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -295,6 +296,20 @@ def test_two_instances_in_one_process_are_independent(fmus):
     assert b.get("z", "theta", "w", "q") == pytest.approx(xb, rel=1e-12)
     a.free()
     b.free()
+
+
+def test_fmus_load_one_after_another_in_a_fresh_process(fmus):
+    """fmpy's simulate_fmu extracts an FMU to a temporary folder and deletes it afterwards.  Each FMU must
+    still load after that: its Python modules must not be shared by name with an FMU loaded before it."""
+    script = "; ".join([
+        "import sys, numpy as np",
+        "from fmpy import simulate_fmu",
+        *[f"r = simulate_fmu({str(fmus[m])!r}, stop_time=0.01, step_size=0.001)" for m in MODELS * 2],
+        "print('ok', len(r))",
+    ])
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.startswith("ok")
 
 
 def test_all_three_fmus_load_into_one_process(fmus):
