@@ -205,56 +205,70 @@ def complete_model_description(xml: bytes, slave_class) -> bytes:
 # ---------------------------------------------------------------------------------------------
 def build_fmus(out: str | Path = ROOT / "build", quiet: bool = True) -> dict[str, Path]:
     """Build the three FMUs into ``out``; returns model identifier -> path."""
+    digest = source_hash()
+    built = {}
+    for slave_file, model in SLAVES.items():
+        built[model] = build_fmu(FMU_SRC / slave_file, out, digest)
+        if not quiet:
+            print(f"built {built[model]}")
+    return built
+
+
+def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None) -> Path:
+    """Build one FMU from a slave module written like those in ``fmu_src/`` (it imports ``supercav_cosim``
+    and declares ``class Model(Fmi2Slave):``); the model identifier is the class name.  Returns its path."""
+    import re
     from pythonfmu import FmuBuilder
 
+    slave = Path(slave)
+    src = slave.read_text(encoding="utf-8")
+    found = re.search(r"^class (\w+)\(\s*Fmi2Slave\s*\)\s*:", src, re.MULTILINE)
+    if not found:
+        raise ValueError(f"{slave}: no 'class X(Fmi2Slave):' (pythonfmu finds the slave class by that pattern)")
+    model = found.group(1)
+    if digest is None:
+        digest = hashlib.sha256(source_hash().encode() + src.encode()).hexdigest()[:10]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    digest = source_hash()
     export_lib = Path(sys.modules["pythonfmu"].__file__).parent / "resources/binaries/linux64/libpythonfmu-export.so"
-    built = {}
+    package = vendored_package(model, digest)
+    module = f"{slave.stem}_{digest}"
     with tempfile.TemporaryDirectory(prefix="supercav_build_") as tmp:
         tmp = Path(tmp)
+        pkg = tmp / "src" / package  # beside the slave script: pythonfmu imports it from there
+        pkg.mkdir(parents=True)
+        for m in FMU_MODULES:
+            shutil.copy2(PACKAGE_DIR / m, pkg / m)
         shim = tmp / "shim.so"
-        for slave_file, model in SLAVES.items():
-            package = vendored_package(model, digest)
-            pkg = tmp / model / "src" / package  # beside the slave script: pythonfmu imports it from there
-            pkg.mkdir(parents=True)
-            for m in FMU_MODULES:
-                shutil.copy2(PACKAGE_DIR / m, pkg / m)
-            compile_shim(shim, f"{model}-pythonfmu.so")
-            module = f"{Path(slave_file).stem}_{digest}"
-            src = (FMU_SRC / slave_file).read_text(encoding="utf-8")
-            script = pkg.parent / f"{module}.py"
-            script.write_text(src.replace("supercav_cosim.", f"{package}."), encoding="utf-8")
-            raw = Path(FmuBuilder.build_FMU(script, dest=tmp / model / "raw", project_files=[pkg]))
-            sys.path.insert(0, str(pkg.parent))
-            try:
-                cls = getattr(_import_script(script), model)
-            finally:
-                # forget what building imported, so an FMU loaded into this process imports its own resources
-                while str(pkg.parent) in sys.path:
-                    sys.path.remove(str(pkg.parent))
-                for name in [n for n in sys.modules if n in (package, module) or n.startswith(package + ".")]:
-                    del sys.modules[name]
-            final = out / f"{model}.fmu"
-            partial = out / f".{model}.fmu.tmp"
-            with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
-                for item in zin.infolist():
-                    name = item.filename
-                    if name.startswith("binaries/"):
-                        continue  # replaced below: shim + export library, linux64 only
-                    data = zin.read(name)
-                    if name == "modelDescription.xml":
-                        data = complete_model_description(data, cls)
-                    zout.writestr(name, data)
-                zout.write(shim, f"binaries/linux64/{model}.so")
-                zout.write(export_lib, f"binaries/linux64/{model}-pythonfmu.so")
-                zout.writestr("resources/python.cfg", python_runtime_config())
-            os.replace(partial, final)
-            built[model] = final
-            if not quiet:
-                print(f"built {final}")
-    return built
+        compile_shim(shim, f"{model}-pythonfmu.so")
+        script = pkg.parent / f"{module}.py"
+        script.write_text(src.replace("supercav_cosim.", f"{package}."), encoding="utf-8")
+        raw = Path(FmuBuilder.build_FMU(script, dest=tmp / "raw", project_files=[pkg]))
+        sys.path.insert(0, str(pkg.parent))
+        try:
+            cls = getattr(_import_script(script), model)
+        finally:
+            # forget what building imported, so an FMU loaded into this process imports its own resources
+            while str(pkg.parent) in sys.path:
+                sys.path.remove(str(pkg.parent))
+            for name in [n for n in sys.modules if n in (package, module) or n.startswith(package + ".")]:
+                del sys.modules[name]
+        final = out / f"{model}.fmu"
+        partial = out / f".{model}.fmu.tmp"
+        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
+            for item in zin.infolist():
+                name = item.filename
+                if name.startswith("binaries/"):
+                    continue  # replaced below: shim + export library, linux64 only
+                data = zin.read(name)
+                if name == "modelDescription.xml":
+                    data = complete_model_description(data, cls)
+                zout.writestr(name, data)
+            zout.write(shim, f"binaries/linux64/{model}.so")
+            zout.write(export_lib, f"binaries/linux64/{model}-pythonfmu.so")
+            zout.writestr("resources/python.cfg", python_runtime_config())
+        os.replace(partial, final)
+    return final
 
 
 def _import_script(script: Path):
@@ -265,12 +279,52 @@ def _import_script(script: Path):
     return mod
 
 
+def write_system_files(out: str | Path, scenario_path: str | Path, law: str, quiet: bool = True) -> tuple[Path, Path]:
+    """SupercavLoop.ssp and OspSystemStructure.xml in ``out`` for one scenario and law (FMUs must be in out)."""
+    from .master import loop_system
+    from .scenario import load_scenario
+    from .ssp import write_osp_config, write_ssp
+
+    out = Path(out)
+    scenario = load_scenario(scenario_path)
+    if law not in scenario.laws:
+        from .scenario import ScenarioError
+        raise ScenarioError(str(scenario_path), "--law", law, f"the scenario's laws are {list(scenario.laws)}")
+    if scenario.fmus:
+        from .scenario import ScenarioError
+        raise ScenarioError(str(scenario_path), "fmus", dict(scenario.fmus), "the system files use the built FMUs")
+    system = loop_system(scenario, law, out)
+    desc = f"{scenario.name}, law {law}: {scenario.description}".strip()
+    ssp = write_ssp(out / "SupercavLoop.ssp", system, "SupercavLoop", scenario.start, scenario.stop, scenario.step,
+                    " ".join(desc.split()))
+    osp = write_osp_config(out / "OspSystemStructure.xml", system, scenario.start, scenario.stop, scenario.step)
+    if not quiet:
+        print(f"built {ssp}\nbuilt {osp}")
+    return ssp, osp
+
+
+DEFAULT_SCENARIO = ROOT / "scenarios" / "paper_step_faults.toml"
+
+
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m supercav_cosim.build", description="Build the FMUs.")
+    from .scenario import ScenarioError
+
+    p = argparse.ArgumentParser(prog="python -m supercav_cosim.build",
+                                description="Build the FMUs, SupercavLoop.ssp and OspSystemStructure.xml.")
     p.add_argument("--out", default=str(ROOT / "build"), metavar="DIR", help="output folder (default: build/)")
+    p.add_argument("--scenario", default=str(DEFAULT_SCENARIO), metavar="SCENARIO.toml",
+                   help="scenario whose parameters the SSP and OSP files carry (default: paper_step_faults)")
+    p.add_argument("--law", default="ftc", help="control law of the system files: ftc (default) or backstepping")
     p.add_argument("--quiet", action="store_true")
     args = p.parse_args(argv)
-    build_fmus(args.out, quiet=args.quiet)
+    try:
+        from .scenario import load_scenario
+        load_scenario(args.scenario)  # a bad scenario fails before anything is written
+        build_fmus(args.out, quiet=args.quiet)
+        write_system_files(args.out, args.scenario, args.law, quiet=args.quiet)
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     return 0
 
 

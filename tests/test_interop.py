@@ -1,0 +1,180 @@
+"""The same loop in two independent co-simulation engines, DNV's libcosim and Ecos, from the files the
+build writes: SupercavLoop.ssp (SSP 1.0) and OspSystemStructure.xml (libcosim's own format).
+
+Both engines step every FMU on the outputs of the previous communication point, so the project's master
+in Jacobi order is the matching reference.  One difference in bookkeeping, not in numbers: an engine
+records a sampled FMU's output after the step that produced it, at t_k+1, while the project's row k holds
+the value applied from t_k; the controller's columns are therefore compared one row shifted.
+"""
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from supercav_cosim.build import build_fmu, write_system_files
+from supercav_cosim.master import run_system, simulate_cosim
+from supercav_cosim.scenario import load_scenario
+from supercav_cosim.ssp import read_ssp, validate_ssd
+
+ROOT = Path(__file__).resolve().parents[1]
+FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
+STOP = 20.0
+H = 1e-3
+
+
+@pytest.fixture(scope="module")
+def system_dir(fmus):
+    d = Path(fmus["SupercavitatingVehicle"]).parent
+    write_system_files(d, FAULTS, "ftc")
+    return d
+
+
+@pytest.fixture(scope="module")
+def jacobi(system_dir):
+    return simulate_cosim(load_scenario(FAULTS), "ftc", coupling="jacobi", fmu_dir=system_dir)
+
+
+def _compare(engine_t, engine, reference):
+    """engine: dict of arrays recorded after each step at engine_t (t_1 .. t_N)."""
+    t = reference.time
+    n = len(engine_t)
+    assert n == len(t) - 1
+    assert np.max(np.abs(np.asarray(engine_t) - t[1:])) < 1e-9
+    for name in ("plant.z", "plant.theta"):
+        diff = np.max(np.abs(np.asarray(engine[name]) - reference[name][1:]))
+        assert diff < 1e-9 * max(1.0, np.max(np.abs(reference[name]))), (name, diff)
+    # the sampled controller: the engine's value at t_k+1 is the project's row k
+    diff = np.max(np.abs(np.asarray(engine["controller.delta_f_cmd"]) - reference["controller.delta_f_cmd"][:-1]))
+    assert diff < 1e-9 * np.max(np.abs(reference["controller.delta_f_cmd"])), diff
+
+
+def test_ssp_validates_against_the_ssp_1_0_schema(system_dir):
+    ssd = zipfile.ZipFile(system_dir / "SupercavLoop.ssp").read("SystemStructure.ssd")
+    assert validate_ssd(ssd) == []
+    names = zipfile.ZipFile(system_dir / "SupercavLoop.ssp").namelist()
+    assert {"resources/SupercavitatingVehicle.fmu", "resources/AdaptiveFTCController.fmu",
+            "resources/ActuatorFaultInjector.fmu"} <= set(names)
+    text = ssd.decode()
+    for needle in ('name="plant"', 'name="controller"', 'name="faults"', 'startConnector="delta_f_cmd"',
+                   'baseStepSize="0.001"', 'stopTime="20.0"', 'name="theta0"'):
+        assert needle in text
+
+
+def test_project_master_runs_the_same_ssp(system_dir, jacobi, tmp_path):
+    system, start, stop, step = read_ssp(system_dir / "SupercavLoop.ssp", tmp_path / "x")
+    assert [c.name for c in system.components] == ["controller", "faults", "plant"]
+    assert (start, stop, step) == (0.0, STOP, H)
+    s = load_scenario(FAULTS)
+    tr = run_system(system, start, 6.0, step, s.event_times(), coupling="jacobi",
+                    record=["plant.z", "plant.theta", "controller.delta_f_cmd"])
+    n = len(tr.time)
+    for c in ("plant.z", "plant.theta"):
+        assert np.array_equal(tr[c], jacobi[c][:n])
+    # a sampled component's final row repeats its last held value, so the rows agree up to n - 1
+    assert np.array_equal(tr["controller.delta_f_cmd"][:-1], jacobi["controller.delta_f_cmd"][:n - 1])
+
+
+def _libcosim_run(execution, stop):
+    from libcosimpy.CosimObserver import CosimObserver
+    obs = CosimObserver.create_last_value()
+    execution.add_observer(obs)
+    idx = {s.name.decode(): s.index for s in execution.slave_infos()}
+    refs = {}
+    for inst, var in (("plant", "z"), ("plant", "theta"), ("controller", "delta_f_cmd")):
+        vr = {v.name.decode(): v.reference for v in execution.slave_variables(idx[inst])}
+        refs[f"{inst}.{var}"] = (idx[inst], vr[var])
+    out = {k: [] for k in refs}
+    times = []
+    steps = round(stop / H)
+    for k in range(steps):
+        assert execution.step()
+        times.append(execution.status().current_time * 1e-9)
+        for name, (i, vr) in refs.items():
+            out[name].append(obs.last_real_values(i, [vr])[0])
+    return times, out
+
+
+def test_libcosim_runs_the_ssp_like_the_jacobi_master(system_dir, jacobi):
+    from libcosimpy.CosimExecution import CosimExecution
+    ex = CosimExecution.from_ssp_file(str(system_dir / "SupercavLoop.ssp"))
+    times, out = _libcosim_run(ex, STOP)
+    _compare(times, out, jacobi)
+
+
+def test_libcosim_runs_the_osp_configuration_like_the_jacobi_master(system_dir, jacobi):
+    from libcosimpy.CosimExecution import CosimExecution
+    ex = CosimExecution.from_osp_config_file(str(system_dir / "OspSystemStructure.xml"))
+    times, out = _libcosim_run(ex, STOP)
+    _compare(times, out, jacobi)
+
+
+def test_ecos_runs_the_ssp_like_the_jacobi_master(system_dir, jacobi):
+    from ecospy.EcosSimulation import EcosSimulation
+    sim = EcosSimulation(step_size=H, ssp_path=str(system_dir / "SupercavLoop.ssp"))
+    sim.init(0.0, "scenario")
+    times = []
+    out = {"plant.z": [], "plant.theta": [], "controller.delta_f_cmd": []}
+    for _ in range(round(STOP / H)):
+        times.append(sim.step(1))
+        for name in out:
+            out[name].append(sim.get_real(name.replace(".", "::")))
+    sim.terminate()
+    # Ecos adds h to its time at every step; the fault onset is still hit (the fault block's 1e-9 s tolerance)
+    _compare(times, out, jacobi)
+
+
+def test_a_user_built_plant_in_the_ssp_still_runs_in_libcosim(system_dir, tmp_path):
+    """Replace the plant in the SSP by a plant built by a user: another default speed (70 m/s) and an extra
+    parameter declared first, so every value reference differs.  libcosim wires by connector name, so the
+    loop still runs, and gives what the project's master gives with that plant."""
+    slave = tmp_path / "my_vehicle.py"
+    slave.write_text((ROOT / "fmu_src" / "supercavitating_vehicle.py").read_text().replace(
+        "    PARAMETERS = PLANT_SPECS\n",
+        "    PARAMETERS = [ParameterSpec('hull_id', float, 7.0, 'A parameter of the user, first in the list')] + [\n"
+        "        ParameterSpec(**{**s.__dict__, 'default': 70.0}) if s.name == 'V' else s for s in PLANT_SPECS]\n"
+    ).replace(
+        "        self.config = PlantConfig.from_values(values)\n",
+        "        self.config = PlantConfig.from_values({k: v for k, v in values.items() if k != 'hull_id'})\n"
+    ).replace("from supercav_cosim.plant import", "from supercav_cosim.parameters import ParameterSpec\n"
+              "from supercav_cosim.plant import"))
+    user_fmu = build_fmu(slave, tmp_path / "user")
+    from fmpy import read_model_description
+    vr_user = {v.name: v.valueReference for v in read_model_description(str(user_fmu)).modelVariables}
+    vr_ours = {v.name: v.valueReference for v in read_model_description(
+        str(system_dir / "SupercavitatingVehicle.fmu")).modelVariables}
+    assert vr_user["z"] != vr_ours["z"] and vr_user["delta_f"] != vr_ours["delta_f"]
+
+    ssp = tmp_path / "UserLoop.ssp"
+    with zipfile.ZipFile(system_dir / "SupercavLoop.ssp") as zin, zipfile.ZipFile(ssp, "w") as zout:
+        for item in zin.infolist():
+            if item.filename == "resources/SupercavitatingVehicle.fmu":
+                zout.write(user_fmu, item.filename)
+            else:
+                zout.writestr(item, zin.read(item.filename))
+    from libcosimpy.CosimExecution import CosimExecution
+    times, out = _libcosim_run(CosimExecution.from_ssp_file(str(ssp)), 1.0)
+
+    system, start, _, step = read_ssp(ssp, tmp_path / "x")
+    ref = run_system(system, start, 1.0, step, coupling="jacobi", record=["plant.z", "plant.theta",
+                                                                         "controller.delta_f_cmd"])
+    _compare(times, out, ref)
+    ours = simulate_cosim(load_scenario(FAULTS, ["simulation.stop=1.0"]), "ftc", coupling="jacobi",
+                          fmu_dir=system_dir)
+    assert abs(ours["plant.z"][-1] - ref["plant.z"][-1]) > 1e-3  # the user's plant really is another one
+
+
+def test_build_cli_writes_the_system_files_for_a_chosen_scenario(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "supercav_cosim.build", "--out", str(tmp_path), "--scenario",
+                        str(ROOT / "scenarios" / "paper_tracking_faults.toml"), "--law", "backstepping", "--quiet"],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    ssd = zipfile.ZipFile(tmp_path / "SupercavLoop.ssp").read("SystemStructure.ssd").decode()
+    assert "paper_tracking_faults, law backstepping" in ssd and 'name="reference.kind"' in ssd
+    assert (tmp_path / "OspSystemStructure.xml").is_file()
+    r = subprocess.run([sys.executable, "-m", "supercav_cosim.build", "--out", str(tmp_path / "x"), "--law", "pid"],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and "--law" in r.stderr and "pid" in r.stderr
