@@ -312,6 +312,30 @@ def test_fmus_load_one_after_another_in_a_fresh_process(fmus):
     assert r.stdout.startswith("ok")
 
 
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
+def test_no_use_after_free_at_process_exit(fmus, tmp_path):
+    """pythonfmu 0.7's export library resets its static interpreter state in a library destructor that runs
+    after the state was destroyed, a use-after-free that corrupted the heap at exit now and then.  The shim
+    resets it first; valgrind must find no invalid access in that destructor."""
+    script = tmp_path / "load.py"
+    script.write_text("\n".join([
+        "import tempfile",
+        "from fmpy import extract, read_model_description",
+        "from fmpy.fmi2 import FMU2Slave",
+        f"for path in {[str(fmus[m]) for m in MODELS]!r}:",
+        "    md = read_model_description(path)",
+        "    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(path, tempfile.mkdtemp()),",
+        "                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName='x')",
+        "    f.instantiate(); f.setupExperiment(startTime=0.0); f.enterInitializationMode()",
+        "    f.exitInitializationMode(); f.doStep(0.0, 1e-3); f.terminate(); f.freeInstance()",
+        "print('done')",
+    ]))
+    r = subprocess.run(["valgrind", "-q", "--num-callers=8", os.path.realpath(sys.executable), str(script)],
+                       capture_output=True, text=True, timeout=600, env={**os.environ, "PYTHONMALLOC": "malloc"})
+    assert "done" in r.stdout, r.stderr[-2000:]
+    assert "finalizePythonInterpreter" not in r.stderr, r.stderr[-4000:]
+
+
 def test_all_three_fmus_load_into_one_process(fmus):
     insts = [Instance(fmus[m], m) for m in MODELS]
     for i in insts:

@@ -48,6 +48,7 @@
 #define DECLARE_POINTER(name) static name##TYPE *real_##name = NULL;
 FMI2_FUNCTIONS(DECLARE_POINTER)
 
+static void (*real_finalize)(void) = NULL;
 static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
 static int loaded = 0;
 static char load_error[8192] = "";
@@ -99,6 +100,18 @@ static void read_config(const char *key, const char *env, char *out, size_t n)
         }
     }
     fclose(f);
+}
+
+/* pythonfmu 0.7 keeps its interpreter state in a static shared_ptr and also resets that pointer in a
+ * library destructor, finalizePythonInterpreter, which the loader runs *after* the static object's own
+ * destructor: it then decrements a freed reference count, and now and then corrupts the heap at process
+ * exit ("corrupted double-linked list", seen in Python hosts).  Calling it from an atexit handler of this
+ * shim, registered after the export library is loaded, runs it first: the pointer is reset while it is
+ * valid, and the two later destructors find it empty.  Instances hold their own reference to the state. */
+static void release_export_library_state(void)
+{
+    if (real_finalize) real_finalize();
+    real_finalize = NULL;
 }
 
 /* ---- the interpreter ------------------------------------------------------------------------------- */
@@ -178,6 +191,8 @@ static int load_real_library(void)
     real_##name = (name##TYPE *)dlsym(h, #name);                       \
     if (!real_##name) ok = 0;
                 FMI2_FUNCTIONS(RESOLVE)
+                real_finalize = (void (*)(void))dlsym(h, "finalizePythonInterpreter");
+                if (real_finalize) atexit(release_export_library_state);
                 if (ok) loaded = 1;
                 else snprintf(load_error, sizeof load_error, "%s lacks FMI 2 functions", path);
             }
