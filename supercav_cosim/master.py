@@ -338,8 +338,6 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
     for inst in continuous:
         inst.keep_for_record()
     store_row(data[-1])
-    if ticker:
-        ticker.close()
     return Trajectory(["time"] + record, np.column_stack([np.array(grid), data]))
 
 
@@ -392,9 +390,6 @@ class _Progress:
             self.last = now
             print(f"  t = {done:8.3f} s  {100 * done / self.span:5.1f} %  ({done / (now - self.t0):.2f} s/s)",
                   file=sys.stderr, flush=True)
-
-    def close(self) -> None:
-        pass
 
 
 # ---------------------------------------------------------------------------------------------
