@@ -40,15 +40,26 @@ def main():
         build_fmus(fmu_dir)
     s = load_scenario(ROOT / "scenarios" / "paper_step_faults.toml")
     steps = round((s.stop - s.start) / s.step)
-    stats = {}
     t_mono, mono = best_of(args.repeat, lambda: simulate(s, args.law))
-    t_co, co = best_of(args.repeat, lambda: simulate_cosim(s, args.law, fmu_dir=fmu_dir, stats=stats))
+    loops = []
+
+    def cosim():
+        stats = {}
+        out = simulate_cosim(s, args.law, fmu_dir=fmu_dir, stats=stats)
+        loops.append(stats)
+        return out
+
+    t_co, co = best_of(args.repeat, cosim)
+    stats = min(loops, key=lambda st: st["loop_s"])
     same = bool((co.data == mono.data).all())
     print(f"scenario           paper_step_faults, law {args.law}, {steps} steps of {s.step:g} s")
     print(f"monolithic         {t_mono:8.3f} s   {1e6 * t_mono / steps:7.1f} us/step   (target <= 40 us/step)")
     print(f"co-simulation (GS) {t_co:8.3f} s   {1e6 * t_co / steps:7.1f} us/step   "
           f"{stats['fmi_calls_per_step']:.0f} FMI calls/step (3 FMUs)")
-    print(f"ratio cosim/mono   {t_co / t_mono:8.2f}        (target <= 1.5)")
+    print(f"  of which stepping {stats['loop_s']:7.3f} s   {1e6 * stats['loop_s'] / steps:7.1f} us/step   "
+          f"(the rest: unzipping, loading, instantiating and initialising the three FMUs)")
+    print(f"ratio cosim/mono   {t_co / t_mono:8.2f}        (target <= 1.5); stepping only: "
+          f"{stats['loop_s'] / t_mono:.2f}")
     print(f"FMI overhead       {1e6 * (t_co - t_mono) / steps:7.1f} us/step, "
           f"{1e6 * (t_co - t_mono) / steps / stats['fmi_calls_per_step']:.2f} us per FMI call")
     print(f"results identical  {same}")

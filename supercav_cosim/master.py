@@ -170,12 +170,22 @@ class _Instance:
         self.bool_vr = (ctypes.c_uint * max(1, self.n_bool))(*[self.var(n, "output").valueReference
                                                                 for n in booleans])
         self.bool_val = (ctypes.c_int * max(1, self.n_bool))()
-        # what a row records: the latest values for a sampled component, a copy taken before the step otherwise
+        # what a row records: the latest values for a sampled component; otherwise the values at the start of
+        # the step: those of outputs with no direct feedthrough are the ones read after the previous step, and
+        # only the outputs that depend on the inputs (ModelStructure/Outputs dependencies; none given = all)
+        # are read again once the new inputs are set
         if self.sampled:
             self.rec_val, self.rec_bool = self.out_val, self.bool_val
+            self.n_ff = 0
         else:
             self.rec_val = (ctypes.c_double * max(1, self.n_out))()
             self.rec_bool = (ctypes.c_int * max(1, self.n_bool))()
+            direct = {u.variable.name for u in self.md.outputs if u.dependencies is None or u.dependencies}
+            ff = [i for i, n in enumerate(outputs) if n in direct]
+            self.n_ff = len(ff)
+            self.ff_pos = ff
+            self.ff_vr = (ctypes.c_uint * max(1, self.n_ff))(*[self.out_vr[i] for i in ff])
+            self.ff_val = (ctypes.c_double * max(1, self.n_ff))()
         # the shared library's functions themselves (argument types set by fmpy), without fmpy's Python
         # wrapper: the status is checked here
         self._set = f.dll.fmi2SetReal
@@ -202,8 +212,16 @@ class _Instance:
                 raise CosimError(f"{self.name}: fmi2GetBoolean failed")
 
     def keep_for_record(self) -> None:
+        """Record the values at the start of the step (call after the inputs are set, before doStep)."""
         ctypes.memmove(self.rec_val, self.out_val, ctypes.sizeof(self.out_val))
         ctypes.memmove(self.rec_bool, self.bool_val, ctypes.sizeof(self.bool_val))
+        if self.n_ff:
+            self.calls += 1
+            if self._get(self.c, self.ff_vr, self.n_ff, self.ff_val) > 1:
+                raise CosimError(f"{self.name}: fmi2GetReal failed")
+            rec, val = self.rec_val, self.ff_val
+            for j, i in enumerate(self.ff_pos):
+                rec[i] = val[j]
 
     def do_step(self, t: float, h: float) -> None:
         self.calls += 1
@@ -216,7 +234,8 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
                progress: bool = False, stats: dict | None = None) -> Trajectory:
     """Co-simulate ``system`` and return the recorded outputs (``instance.output`` columns).
 
-    ``stats``, if given, receives ``steps`` and ``fmi_calls_per_step`` (set/get/doStep in the stepping loop).
+    ``stats``, if given, receives ``steps``, ``fmi_calls_per_step`` (set/get/doStep in the stepping loop) and
+    ``loop_s``, the wall time of the stepping loop alone (without loading and initialising the FMUs).
     """
     if coupling not in ("gauss-seidel", "jacobi"):
         raise CosimError(f"unknown coupling {coupling!r}")
@@ -321,6 +340,7 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
     continuous = [i for i in order if not i.sampled]
     ticker = _Progress(grid[-1] - t0) if progress else None
     step_fn = _gauss_seidel_step if coupling == "gauss-seidel" else _jacobi_step
+    loop_start = _time.perf_counter()
     for k in range(len(grid) - 1):
         t = grid[k]
         h = grid[k + 1] - t
@@ -333,10 +353,12 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
         if ticker:
             ticker.update(t + h - t0)
     if stats is not None:
+        stats["loop_s"] = _time.perf_counter() - loop_start
         stats["steps"] = len(grid) - 1
         stats["fmi_calls_per_step"] = (sum(i.calls for i in order) - calls_before) / (len(grid) - 1)
-    for inst in continuous:
-        inst.keep_for_record()
+    for inst in continuous:  # the final row: the values after the last step, with the inputs of that step
+        ctypes.memmove(inst.rec_val, inst.out_val, ctypes.sizeof(inst.out_val))
+        ctypes.memmove(inst.rec_bool, inst.bool_val, ctypes.sizeof(inst.bool_val))
     store_row(data[-1])
     return Trajectory(["time"] + record, np.column_stack([np.array(grid), data]))
 
@@ -356,7 +378,6 @@ def _gauss_seidel_step(order, continuous, pull, t, h):
         pull(inst)
         inst.set_inputs()
         if not inst.sampled:
-            inst.read_outputs()
             inst.keep_for_record()
         inst.do_step(t, h)
         inst.read_outputs()
@@ -369,7 +390,6 @@ def _jacobi_step(order, continuous, pull, t, h):
     for inst in order:
         inst.set_inputs()
     for inst in continuous:
-        inst.read_outputs()
         inst.keep_for_record()
     for inst in order:
         inst.do_step(t, h)
