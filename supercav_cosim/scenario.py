@@ -213,13 +213,15 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
     controller_given = _flatten(raw.get("controller", {}))
     if "law" in controller_given:
         raise ScenarioError(source, "controller.law", controller_given["law"], "set the laws in simulation.laws")
-    controller_values = _params(source, "controller", CONTROLLER_TABLE, controller_given)
+    for k, v in controller_given.items():
+        if k.startswith("reference."):
+            raise ScenarioError(source, f"controller.{k}", v, "set the reference in the [reference] table")
     ref_given = _flatten(raw.get("reference", {}))
     if ref_given.get("kind") == "external":
         raise ScenarioError(source, "reference.kind", "external", "a scenario needs a built-in reference")
-    controller_values.update(
-        {k: v for k, v in _params(source, "reference", CONTROLLER_TABLE, ref_given,
-                                  rename=lambda k: f"reference.{k}").items() if k.startswith("reference.")})
+    controller_values = _params(source, "controller", CONTROLLER_TABLE, controller_given)
+    reference_values = _params(source, "reference", CONTROLLER_TABLE, ref_given, rename=lambda k: f"reference.{k}")
+    controller_values.update({k: v for k, v in reference_values.items() if k.startswith("reference.")})
     controller_values.pop("law")
     fault_values = _params(source, "faults", FAULT_TABLE, _flatten(raw.get("faults", {})))
 

@@ -64,6 +64,8 @@ BAD = [
     ("[simulation]\nstop = 1.0\n[fmus]\nplant = \"missing.fmu\"\n", "fmus.plant", "no such FMU"),
     ("[simulation]\nstop = 1.0\n[metrics]\nwindows = [[3.0, 2.0]]\n", "metrics.windows", "t0 < t1"),
     ("[simulation]\nstop = 1.0\n[plants]\nV = 1.0\n", "plants", "unknown key"),
+    ("[simulation]\nstop = 1.0\n[controller.reference]\nkind = \"sine\"\n", "controller.reference.kind",
+     "[reference] table"),
     ("[plant]\nV = 75.0\n", "simulation.stop", "missing"),
 ]
 
