@@ -58,8 +58,8 @@ def tracking_errors(traj: Trajectory, scenario: Scenario, law: str) -> dict[str,
     cfg = scenario.controller(law)
     V = cfg.model.vehicle.V
     t = traj.time
-    refs = np.array([reference_sample(cfg.reference, ti, V)[0] + reference_sample(cfg.reference, ti, V)[3]
-                     for ti in t])
+    samples = (reference_sample(cfg.reference, ti, V) for ti in t)
+    refs = np.array([r.x1d + r.x2d for r in samples])  # (z_d, theta_d, w_d, q_d) per row
     return {s: traj[f"plant.{s}"] - refs[:, i] for i, s in enumerate(SIGNALS)}
 
 
