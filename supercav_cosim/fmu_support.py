@@ -158,6 +158,7 @@ class SupercavFmu(Fmi2Slave):
             except KeyError:
                 names = None
             if names is not None:
+                # _set_input inlined for finite values (this runs on every step); it handles the rest
                 current = self.inputs
                 for name, v in zip(names, values):
                     if math.isfinite(v):
@@ -184,13 +185,11 @@ class SupercavFmu(Fmi2Slave):
         except KeyError:
             return None
         try:
-            out = self._outputs
-            if out is None:
-                out = self._outputs = self.sample_outputs(self.time, commit=False)
-            return [convert(out[i]) for i in positions]
+            out = self._outputs if self._outputs is not None else self._current_outputs()
         except Exception as e:  # noqa: BLE001 - nothing may escape to pythonfmu (it would be fmi2Fatal)
             self.error(f"computing outputs failed: {type(e).__name__}: {e}", fatal_to_instance=True)
             return [convert(0)] * len(vrs)
+        return [convert(out[i]) for i in positions]
 
     def get_real(self, vrs):
         fast = self._fast_outputs(vrs, self._output_by_vr, float)
@@ -211,17 +210,21 @@ class SupercavFmu(Fmi2Slave):
         return out if out is not None else [False] * len(vrs)
 
     # ---- outputs -------------------------------------------------------------------------------
-    def _output(self, i: int):
+    def _current_outputs(self) -> tuple:
+        """The outputs now, computed when first asked for after a change (the single place that does it)."""
         if self._outputs is None:
             if self.mode == "error":
-                return self.OUTPUTS[i].start
+                return tuple(sig.start for sig in self.OUTPUTS)
             if self.mode == "step":
                 self._outputs = self.sample_outputs(self.time, commit=False)
             else:
                 # before the first step: configure from the current parameters, sample without committing
                 self.configure(self.values)
                 self._outputs = self.sample_outputs(self.start_time, commit=False)
-        return self._outputs[i]
+        return self._outputs
+
+    def _output(self, i: int):
+        return self._current_outputs()[i]
 
     # ---- life cycle ----------------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -244,19 +247,15 @@ class SupercavFmu(Fmi2Slave):
             self.error(f"doStep at t = {current_time}: the instance is not initialised or is in an error state",
                        fatal_to_instance=self.mode == "error")
             return False
+        return bool(self._guard(f"fmi2DoStep at t = {current_time}", self._step, float(current_time),
+                                float(step_size)))
 
-        try:
-            t = float(current_time)
-            held = self.sample_outputs(t, commit=True) if self.SAMPLED else None
-            self.advance(t, float(step_size))
-            self.time = t + float(step_size)
-            self._outputs = held
-            return True
-        except ParameterError as e:
-            self.error(f"doStep at t = {current_time}: parameter {e.name} = {e.value!r}: {e.reason}", True)
-        except Exception as e:  # noqa: BLE001 - nothing may escape to pythonfmu (it would be fmi2Fatal)
-            self.error(f"doStep at t = {current_time} failed: {type(e).__name__}: {e}", True)
-        return False
+    def _step(self, t: float, h: float) -> bool:
+        held = self.sample_outputs(t, commit=True) if self.SAMPLED else None
+        self.advance(t, h)
+        self.time = t + h
+        self._outputs = held
+        return True
 
     # ---- FMU state -----------------------------------------------------------------------------
     def _get_fmu_state(self) -> dict:

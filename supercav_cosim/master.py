@@ -211,10 +211,14 @@ class _Instance:
             if self._get_bool(self.c, self.bool_vr, self.n_bool, self.bool_val) > 1:
                 raise CosimError(f"{self.name}: fmi2GetBoolean failed")
 
-    def keep_for_record(self) -> None:
-        """Record the values at the start of the step (call after the inputs are set, before doStep)."""
+    def record_latest(self) -> None:
+        """Record the values last read (of a continuous component: after its previous step)."""
         ctypes.memmove(self.rec_val, self.out_val, ctypes.sizeof(self.out_val))
         ctypes.memmove(self.rec_bool, self.bool_val, ctypes.sizeof(self.bool_val))
+
+    def keep_for_record(self) -> None:
+        """Record the values at the start of the step (call after the inputs are set, before doStep)."""
+        self.record_latest()
         if self.n_ff:
             self.calls += 1
             if self._get(self.c, self.ff_vr, self.n_ff, self.ff_val) > 1:
@@ -357,8 +361,7 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
         stats["steps"] = len(grid) - 1
         stats["fmi_calls_per_step"] = (sum(i.calls for i in order) - calls_before) / (len(grid) - 1)
     for inst in continuous:  # the final row: the values after the last step, with the inputs of that step
-        ctypes.memmove(inst.rec_val, inst.out_val, ctypes.sizeof(inst.out_val))
-        ctypes.memmove(inst.rec_bool, inst.bool_val, ctypes.sizeof(inst.bool_val))
+        inst.record_latest()
     store_row(data[-1])
     return Trajectory(["time"] + record, np.column_stack([np.array(grid), data]))
 

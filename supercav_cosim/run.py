@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from .master import CosimError
+from .master import CosimError, simulate_cosim
 from .scenario import COUPLINGS, ScenarioError, load_scenario
 
 ENGINES = ("cosim", "monolithic")
@@ -51,7 +51,6 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
             from .monolithic import simulate
             trajectories[law] = simulate(scenario, law)
         else:
-            from .master import simulate_cosim
             if not quiet:
                 print(f"{scenario.name}: {law}, {coupling} co-simulation", file=sys.stderr)
             trajectories[law] = simulate_cosim(scenario, law, coupling=coupling, fmu_dir=fmu_dir,
