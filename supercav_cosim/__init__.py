@@ -1,8 +1,14 @@
 """supercav-cosim: the supercavitating vehicle of "Adaptive Fault-Tolerant Control for Longitudinal Motion of
 Supercavitating Vehicles", its actuator faults and its controllers, as a library and as FMI 2.0 FMUs.
 
-Physics and control: vehicle (Table 1), plant (Eqs 1-15), nominal (16-17), control (23, 25, 31, 32),
-faults (18, 41, 42), reference (43).  Engines: monolithic (in-process) and master (FMI co-simulation).
-This package's modules used inside the FMUs depend on the standard library only.
+Layers, each depending only on those below it (docs/MODEL.md cites the paper and says how it is read):
+
+* the application (this folder): the vehicle loop (``loop``), scenarios, results, metrics, the report and
+  the command-line entry points ``build``, ``run``, ``report``;
+* ``cosim/``: a generic FMI co-simulation master, its time grid and SSP/OSP files; knows no vehicle;
+* ``fmi/``: a block made into an FMU (slave base, modelDescription, build, native shim); knows no vehicle;
+* ``model/``: the equations and the three blocks, standard library only; what each FMU carries.
+
+This file is vendored into the FMUs, so it imports nothing.
 """
 __version__ = "0.1.0"

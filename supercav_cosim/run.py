@@ -14,10 +14,11 @@ import sys
 import time
 from pathlib import Path
 
-from .master import CosimError, simulate_cosim
+from .cosim.system import CosimError
+from .fmi.build import BuildError
+from .loop import ENGINES, simulate
+from .results import write_results
 from .scenario import COUPLINGS, ScenarioError, load_scenario
-
-ENGINES = ("cosim", "monolithic")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -39,22 +40,45 @@ def _parser() -> argparse.ArgumentParser:
 def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupling: str | None = None,
                  overrides: list[str] | tuple[str, ...] = (), quiet: bool = True,
                  fmu_dir: str | Path | None = None) -> Path:
-    """Load, simulate every law of the scenario and write its results; return the result folder."""
-    from .results import write_results
+    """Load a scenario, simulate every one of its laws and write the results.
 
+    Parameters
+    ----------
+    path : str or Path
+        The scenario file.
+    out : str or Path
+        The results folder: ``out/<scenario>/<law>.csv`` and ``metrics.json`` are written there, atomically.
+    engine : {"cosim", "monolithic"}
+        See :func:`~.loop.simulate`.
+    coupling : {"gauss-seidel", "jacobi"}, optional
+        The co-simulation's coupling (default: the scenario's).
+    overrides : sequence of str
+        ``key=value`` assignments (``--set``), see :func:`~.scenario.load_scenario`.
+    quiet : bool
+        Print nothing but errors.
+    fmu_dir : str or Path, optional
+        Where the FMUs are (default ``build/``).
+
+    Returns
+    -------
+    Path
+        The result folder ``out/<scenario>``.
+
+    Raises
+    ------
+    ScenarioError
+        A bad scenario or override; nothing is written.
+    CosimError, BuildError
+        The co-simulation failed; nothing is written.
+    """
     scenario = load_scenario(path, overrides)
     coupling = coupling or scenario.coupling
     trajectories = {}
     t0 = time.perf_counter()
     for law in scenario.laws:
-        if engine == "monolithic":
-            from .monolithic import simulate
-            trajectories[law] = simulate(scenario, law)
-        else:
-            if not quiet:
-                print(f"{scenario.name}: {law}, {coupling} co-simulation", file=sys.stderr)
-            trajectories[law] = simulate_cosim(scenario, law, coupling=coupling, fmu_dir=fmu_dir,
-                                               progress=not quiet)
+        if engine == "cosim" and not quiet:
+            print(f"{scenario.name}: {law}, {coupling} co-simulation", file=sys.stderr)
+        trajectories[law] = simulate(scenario, law, engine, coupling=coupling, fmu_dir=fmu_dir, progress=not quiet)
     extra = {"engine": engine, "coupling": coupling if engine == "cosim" else None,
              "wall_time_s": round(time.perf_counter() - t0, 3)}
     return write_results(out, scenario, trajectories, extra)
@@ -70,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    except CosimError as e:
+    except (CosimError, BuildError) as e:
         print(f"error: co-simulation failed: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

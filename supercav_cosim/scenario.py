@@ -32,10 +32,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from .control import CONTROLLER_TABLE, LAWS, ControllerConfig
-from .faults import FAULT_TABLE, FaultConfig
-from .parameters import ParameterError, ParameterSpec
-from .plant import PLANT_TABLE, PlantConfig
+from .model.blocks import ControllerBlock, ControllerConfig, FaultBlock, FaultConfig, PlantBlock, PlantConfig
+from .model.parameters import LAWS
+from .model.specs import ParameterError, ParameterSpec
+
+PLANT_TABLE = PlantBlock.table()
+CONTROLLER_TABLE = ControllerBlock.table()
+FAULT_TABLE = FaultBlock.table()
 
 COUPLINGS = ("gauss-seidel", "jacobi")
 SIGNALS = ("z", "theta", "w", "q")
@@ -80,14 +83,17 @@ class Scenario:
 
     @property
     def plant(self) -> PlantConfig:
-        return PlantConfig.from_values(self.plant_values)
+        """The plant block's configuration."""
+        return PlantBlock.configure(self.plant_values)
 
     @property
     def faults(self) -> FaultConfig:
-        return FaultConfig.from_values(self.fault_values)
+        """The actuator block's configuration."""
+        return FaultBlock.configure(self.fault_values)
 
     def controller(self, law: str) -> ControllerConfig:
-        return ControllerConfig.from_values({**self.controller_values, "law": LAWS[law]})
+        """The controller block's configuration with control law ``law``."""
+        return ControllerBlock.configure({**self.controller_values, "law": LAWS[law]})
 
     def component_parameters(self, law: str) -> dict[str, dict[str, Any]]:
         """Parameter values per component instance (plant, controller, faults) for one law."""
@@ -165,7 +171,27 @@ def _set_override(raw: dict, assignment: str, source: str) -> None:
 
 
 def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
-    """Read and validate a scenario file; ``overrides`` are ``key=value`` strings (``--set``)."""
+    """Read and validate a scenario file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file (layout: the module docstring).
+    overrides : sequence of str
+        ``key.path=value`` assignments applied to the file's contents before validation (``run --set``); the
+        value is a TOML literal or a bare string.
+
+    Returns
+    -------
+    Scenario
+        Every value checked against the blocks' declarations, missing ones at their defaults; the blocks'
+        cross-field checks (cavity geometry, fault windows) passed.
+
+    Raises
+    ------
+    ScenarioError
+        The first problem found, as the one line ``FILE: KEY = VALUE: reason``.
+    """
     path = Path(path)
     source = str(path)
     try:

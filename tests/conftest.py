@@ -17,5 +17,5 @@ def root() -> Path:
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
     """The three FMUs, built once per test session from the current sources."""
-    from supercav_cosim.build import build_fmus
+    from supercav_cosim.fmus import build_fmus
     return build_fmus(tmp_path_factory.mktemp("fmus"))

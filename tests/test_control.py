@@ -4,12 +4,13 @@ import math
 import numpy as np
 import pytest
 
-from supercav_cosim.control import (ControlGains, ControllerConfig, adaptive_ftc_control, adaptive_gain,
-                                    adaptive_update_rate, advance_adaptation, backstepping_control, lyapunov_v1,
-                                    switching_term, virtual_control)
-from supercav_cosim.nominal import NominalModel
-from supercav_cosim.reference import ReferenceConfig, reference_sample
-from supercav_cosim.vehicle import VehicleParams, matvec2
+from supercav_cosim.model.blocks import ControllerBlock
+from supercav_cosim.model.control import (ControlGains, adaptive_ftc_control, adaptive_gain, adaptive_update_rate,
+                                          advance_adaptation, backstepping_control, lyapunov_v1, switching_term,
+                                          virtual_control)
+from supercav_cosim.model.nominal import NominalModel
+from supercav_cosim.model.reference import ReferenceConfig, reference_sample
+from supercav_cosim.model.vehicle import VehicleParams, matvec2
 
 MODEL = NominalModel(VehicleParams(), "paper")
 GAINS = ControlGains()
@@ -168,7 +169,7 @@ def test_switching_term_sign_and_boundary_layer():
 
 
 def test_controller_config_from_flat_values():
-    cfg = ControllerConfig.from_values({"law": 1, "kappa1_2": 5.0, "nominal.V": 80.0, "reference.kind": 4})
+    cfg = ControllerBlock.configure({"law": 1, "kappa1_2": 5.0, "nominal.V": 80.0, "reference.kind": 4})
     assert cfg.law == "backstepping" and cfg.gains.kappa1 == (20.0, 5.0)
     assert cfg.model.vehicle.V == 80.0 and cfg.reference.kind == "sine"
     # the conventional law carries no adaptation

@@ -6,12 +6,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from supercav_cosim.master import Component, Connection, CosimError, System, loop_system, run_system, simulate_cosim
-from supercav_cosim.monolithic import simulate
-from supercav_cosim.plant import rk4_step
-from supercav_cosim.results import COLUMNS, read_csv
+from supercav_cosim.cosim.master import run_system
+from supercav_cosim.cosim.system import Component, Connection, CosimError, System
+from supercav_cosim.loop import COLUMNS, loop_system, simulate
+from supercav_cosim.model.plant import rk4_step
+from supercav_cosim.model.vehicle import VehicleParams
+from supercav_cosim.results import read_csv
 from supercav_cosim.scenario import load_scenario
-from supercav_cosim.vehicle import VehicleParams
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
@@ -30,8 +31,8 @@ def test_gauss_seidel_cosim_equals_monolithic(path, fmu_dir):
     (the observed difference is 0)."""
     s = load_scenario(path)
     for law in s.laws:
-        mono = simulate(s, law)
-        co = simulate_cosim(s, law, fmu_dir=fmu_dir)
+        mono = simulate(s, law, "monolithic")
+        co = simulate(s, law, "cosim", fmu_dir=fmu_dir)
         assert co.columns == mono.columns == COLUMNS
         assert co.data.shape == mono.data.shape
         scale = np.maximum(1.0, np.max(np.abs(mono.data), axis=0))
@@ -44,8 +45,8 @@ def test_jacobi_converges_to_monolithic_at_first_order(fmu_dir):
     gaps = []
     for h in (2e-3, 1e-3, 5e-4):
         s = load_scenario(FAULTS, ["simulation.stop=1.0", f"simulation.step={h}"])
-        mono = simulate(s, "ftc")
-        jac = simulate_cosim(s, "ftc", coupling="jacobi", fmu_dir=fmu_dir)
+        mono = simulate(s, "ftc", "monolithic")
+        jac = simulate(s, "ftc", "cosim", coupling="jacobi", fmu_dir=fmu_dir)
         gaps.append(np.max(np.abs(jac["plant.z"] - mono["plant.z"])))
     assert gaps[0] > gaps[1] > gaps[2]
     for a, b in zip(gaps, gaps[1:]):
@@ -56,8 +57,8 @@ def test_initialisation_exchange_lets_the_controller_see_the_plant(fmu_dir):
     """With Jacobi nothing is exchanged during stepping before the first step, so the first command can only
     be right if the master exchanged the plant's initial outputs during initialisation."""
     s = load_scenario(FAULTS, ["simulation.stop=0.01"])
-    mono = simulate(s, "ftc")
-    jac = simulate_cosim(s, "ftc", coupling="jacobi", fmu_dir=fmu_dir)
+    mono = simulate(s, "ftc", "monolithic")
+    jac = simulate(s, "ftc", "cosim", coupling="jacobi", fmu_dir=fmu_dir)
     assert jac["controller.delta_f_cmd"][0] == mono["controller.delta_f_cmd"][0]
     assert jac["controller.z_d"][0] == -1.0
 
@@ -65,7 +66,7 @@ def test_initialisation_exchange_lets_the_controller_see_the_plant(fmu_dir):
 def test_communication_points_hit_the_fault_onset(fmu_dir):
     s = load_scenario(FAULTS, ["simulation.stop=5.5", "simulation.step=0.003",
                                "faults.fin.bias.onset=5.0005", "faults.cavitator.bias.onset=5.0005"])
-    co = simulate_cosim(s, "ftc", fmu_dir=fmu_dir)
+    co = simulate(s, "ftc", "cosim", fmu_dir=fmu_dir)
     t = co.time
     assert 5.0005 in t and 5.0 in t
     k = int(np.nonzero(t == 5.0005)[0][0])
@@ -88,7 +89,7 @@ def test_a_second_vehicle_is_one_more_component(fmu_dir):
         x = rk4_step(x, tr["faults.delta_f"][k], tr["faults.delta_c"][k], tr.time[k + 1] - tr.time[k], 1, p70)
     assert tr["plant2.z"][-1] == pytest.approx(x[0], rel=1e-12) and tr["plant2.q"][-1] == pytest.approx(x[3], rel=1e-12)
     assert tr["plant2.z"][-1] != tr["plant.z"][-1]
-    assert tr["plant.z"][-1] == simulate(s, "ftc")["plant.z"][-1]
+    assert tr["plant.z"][-1] == simulate(s, "ftc", "monolithic")["plant.z"][-1]
 
 
 def test_bad_wiring_is_a_clear_error(fmu_dir):
@@ -110,7 +111,7 @@ def test_run_cli_uses_the_cosim_engine_by_default(tmp_path, fmu_dir):
     assert r.returncode == 0, r.stderr
     assert r.stdout == "" and r.stderr == ""
     tr = read_csv(out / "paper_step_faults" / "ftc.csv")
-    mono = simulate(load_scenario(FAULTS, ["simulation.stop=0.5"]), "ftc")
+    mono = simulate(load_scenario(FAULTS, ["simulation.stop=0.5"]), "ftc", "monolithic")
     assert np.array_equal(tr.data, mono.data)
     import json
     m = json.loads((out / "paper_step_faults" / "metrics.json").read_text())

@@ -3,9 +3,9 @@ import math
 
 import pytest
 
-from supercav_cosim.faults import (ActuatorFaults, ActuatorState, FaultConfig, Oscillation, Window,
-                                   actuator_output, saturation)
-from supercav_cosim.parameters import ParameterError
+from supercav_cosim.model.blocks import FaultBlock
+from supercav_cosim.model.faults import ActuatorFaults, ActuatorState, Oscillation, Window, actuator_output, saturation
+from supercav_cosim.model.specs import ParameterError
 
 PAPER = ActuatorFaults(effectiveness_window=Window(True, 5.0), effectiveness=Oscillation(0.8, 0.1, 0.2 * math.pi),
                        bias_window=Window(True, 5.0),
@@ -89,7 +89,7 @@ def test_rate_limit_with_onset():
 
 
 def test_fault_config_from_values_and_events():
-    cfg = FaultConfig.from_values({"fin.bias.enabled": True, "fin.bias.onset": 5.0, "fin.bias.end": 7.0,
+    cfg = FaultBlock.configure({"fin.bias.enabled": True, "fin.bias.onset": 5.0, "fin.bias.end": 7.0,
                                    "cavitator.stuck.enabled": True, "cavitator.stuck.onset": 3.0,
                                    "cavitator.u_max": 0.4})
     assert cfg.event_times() == [3.0, 5.0, 7.0]
@@ -98,7 +98,7 @@ def test_fault_config_from_values_and_events():
 
 def test_fault_window_end_before_onset_is_rejected():
     with pytest.raises(ParameterError) as e:
-        FaultConfig.from_values({"fin.bias.onset": 5.0, "fin.bias.end": 4.0})
+        FaultBlock.configure({"fin.bias.onset": 5.0, "fin.bias.end": 4.0})
     assert e.value.name == "fin.bias.end"
 
 
@@ -106,5 +106,5 @@ def test_fault_window_end_before_onset_is_rejected():
                                         ("cavitator.bias.offset", math.nan), ("fin.stuck.hold", 2)])
 def test_bad_fault_parameter_is_rejected(name, value):
     with pytest.raises(ParameterError) as e:
-        FaultConfig.from_values({name: value})
+        FaultBlock.configure({name: value})
     assert e.value.name == name

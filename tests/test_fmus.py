@@ -15,11 +15,11 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from fmi_helpers import Instance
-from supercav_cosim.build import fmus_are_current
-from supercav_cosim.monolithic import simulate
-from supercav_cosim.plant import rk4_step
+from supercav_cosim.fmus import fmus_are_current
+from supercav_cosim.loop import simulate
+from supercav_cosim.model.plant import rk4_step
+from supercav_cosim.model.vehicle import VehicleParams
 from supercav_cosim.scenario import load_scenario
-from supercav_cosim.vehicle import VehicleParams
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ["SupercavitatingVehicle", "AdaptiveFTCController", "ActuatorFaultInjector"]
@@ -83,7 +83,7 @@ def test_plant_fmu_equals_the_library(fmus):
 @pytest.fixture(scope="module")
 def reference_run():
     s = load_scenario(ROOT / "scenarios" / "paper_step_faults.toml", ["simulation.stop=6.0"])
-    return s, simulate(s, "ftc")
+    return s, simulate(s, "ftc", "monolithic")
 
 
 def _table(traj, columns, names):

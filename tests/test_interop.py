@@ -15,10 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from supercav_cosim.build import build_fmu, write_system_files
-from supercav_cosim.master import run_system, simulate_cosim
+from supercav_cosim.build import write_system_files
+from supercav_cosim.cosim.master import run_system
+from supercav_cosim.cosim.ssp import read_ssp, validate_ssd
+from supercav_cosim.fmi.build import build_fmu
+from supercav_cosim.loop import simulate
 from supercav_cosim.scenario import load_scenario
-from supercav_cosim.ssp import read_ssp, validate_ssd
 
 ROOT = Path(__file__).resolve().parents[1]
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
@@ -35,7 +37,7 @@ def system_dir(fmus):
 
 @pytest.fixture(scope="module")
 def jacobi(system_dir):
-    return simulate_cosim(load_scenario(FAULTS), "ftc", coupling="jacobi", fmu_dir=system_dir)
+    return simulate(load_scenario(FAULTS), "ftc", "cosim", coupling="jacobi", fmu_dir=system_dir)
 
 
 def _compare(engine_t, engine, reference):
@@ -132,15 +134,25 @@ def test_a_user_built_plant_in_the_ssp_still_runs_in_libcosim(system_dir, tmp_pa
     parameter declared first, so every value reference differs.  libcosim wires by connector name, so the
     loop still runs, and gives what the project's master gives with that plant."""
     slave = tmp_path / "my_vehicle.py"
-    slave.write_text((ROOT / "fmu_src" / "supercavitating_vehicle.py").read_text().replace(
-        "    PARAMETERS = PLANT_SPECS\n",
-        "    PARAMETERS = [ParameterSpec('hull_id', float, 7.0, 'A parameter of the user, first in the list')] + [\n"
-        "        ParameterSpec(**{**s.__dict__, 'default': 70.0}) if s.name == 'V' else s for s in PLANT_SPECS]\n"
-    ).replace(
-        "        self.config = PlantConfig.from_values(values)\n",
-        "        self.config = PlantConfig.from_values({k: v for k, v in values.items() if k != 'hull_id'})\n"
-    ).replace("from supercav_cosim.plant import", "from supercav_cosim.parameters import ParameterSpec\n"
-              "from supercav_cosim.plant import"))
+    slave.write_text("\n".join([
+        "from supercav_cosim.fmi.slave import BlockSlave as Fmi2Slave",
+        "from supercav_cosim.model.blocks import PlantBlock",
+        "from supercav_cosim.model.specs import ParameterSpec",
+        "",
+        "",
+        "class UserPlant(PlantBlock):",
+        "    PARAMETERS = [ParameterSpec('hull_id', float, 7.0, 'A parameter of the user, first in the list')] + [",
+        "        ParameterSpec(**{**s.__dict__, 'default': 70.0}) if s.name == 'V' else s for s in PlantBlock.PARAMETERS]",
+        "",
+        "    @classmethod",
+        "    def configure(cls, values):",
+        "        return PlantBlock.configure({k: v for k, v in values.items() if k != 'hull_id'})",
+        "",
+        "",
+        "class SupercavitatingVehicle(Fmi2Slave):",
+        "    description = 'A plant built by a user'",
+        "    block = UserPlant",
+        ""]))
     user_fmu = build_fmu(slave, tmp_path / "user")
     from fmpy import read_model_description
     vr_user = {v.name: v.valueReference for v in read_model_description(str(user_fmu)).modelVariables}
@@ -162,8 +174,8 @@ def test_a_user_built_plant_in_the_ssp_still_runs_in_libcosim(system_dir, tmp_pa
     ref = run_system(system, start, 1.0, step, coupling="jacobi", record=["plant.z", "plant.theta",
                                                                          "controller.delta_f_cmd"])
     _compare(times, out, ref)
-    ours = simulate_cosim(load_scenario(FAULTS, ["simulation.stop=1.0"]), "ftc", coupling="jacobi",
-                          fmu_dir=system_dir)
+    ours = simulate(load_scenario(FAULTS, ["simulation.stop=1.0"]), "ftc", "cosim", coupling="jacobi",
+                    fmu_dir=system_dir)
     assert abs(ours["plant.z"][-1] - ref["plant.z"][-1]) > 1e-3  # the user's plant really is another one
 
 

@@ -8,9 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from supercav_cosim import results
-from supercav_cosim.monolithic import simulate
-from supercav_cosim.results import Trajectory, read_csv, recovery_time, write_results
+from supercav_cosim import metrics, results
+from supercav_cosim.cosim.trajectory import Trajectory
+from supercav_cosim.loop import simulate
+from supercav_cosim.metrics import recovery_time
+from supercav_cosim.results import read_csv, write_results
 from supercav_cosim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,7 +26,7 @@ REQUIRED = ["time", "plant.z", "plant.theta", "plant.w", "plant.q", "controller.
 @pytest.fixture(scope="module")
 def paper_runs():
     s = load_scenario(FAULTS)
-    return s, {law: simulate(s, law) for law in s.laws}
+    return s, {law: simulate(s, law, "monolithic") for law in s.laws}
 
 
 def test_first_sample_is_the_paper_initial_command(paper_runs):
@@ -58,7 +60,7 @@ def test_ftc_tracks_better_than_backstepping_after_the_fault(paper_runs):
     """The paper's claim of Figs 9-16, in the project's numbers: after the fault the FTC's depth error is
     smaller than the conventional law's, in the peak and in the integral."""
     s, runs = paper_runs
-    m = {law: results.law_metrics(tr, s, law) for law, tr in runs.items()}
+    m = {law: metrics.law_metrics(tr, s, law) for law, tr in runs.items()}
     after = {law: next(w for w in v["max_abs_error"] if w["window"] == [8.0, 20.0]) for law, v in m.items()}
     assert after["ftc"]["z"] < after["backstepping"]["z"]
     assert m["ftc"]["iae"]["z"] < m["backstepping"]["iae"]["z"]
@@ -74,7 +76,7 @@ def test_halving_the_step_converges_at_first_order():
     half = load_scenario(FAULTS, ["simulation.step=0.0005"])
     quarter = load_scenario(FAULTS, ["simulation.step=0.00025"])
     sub2 = load_scenario(FAULTS, ["plant.substeps=2"])
-    a, b, c, d = (simulate(s, "ftc") for s in (base, half, quarter, sub2))
+    a, b, c, d = (simulate(s, "ftc", "monolithic") for s in (base, half, quarter, sub2))
     dz1 = np.max(np.abs(a["plant.z"] - b["plant.z"][::2]))
     dz2 = np.max(np.abs(b["plant.z"] - c["plant.z"][::2]))
     dth1 = np.max(np.abs(a["plant.theta"] - b["plant.theta"][::2]))
@@ -102,7 +104,7 @@ def test_cli_writes_csv_and_metrics(tmp_path):
     tr = read_csv(folder / "ftc.csv")
     assert all(c in tr.columns for c in REQUIRED)
     assert tr.time[0] == 0.0 and tr.time[-1] == 6.0 and len(tr.time) == 6001
-    again = simulate(load_scenario(FAULTS, ["simulation.stop=6.0"]), "ftc")
+    again = simulate(load_scenario(FAULTS, ["simulation.stop=6.0"]), "ftc", "monolithic")
     assert np.array_equal(tr.data, again.data)  # 17 significant digits round-trip exactly
     m = json.loads((folder / "metrics.json").read_text())
     assert set(m["laws"]) == {"ftc", "backstepping"}
@@ -115,7 +117,7 @@ def test_cli_writes_csv_and_metrics(tmp_path):
 
 def test_failed_run_leaves_nothing_half_written(tmp_path, monkeypatch):
     s = load_scenario(FAULTS, ["simulation.stop=0.1"])
-    good = simulate(s, "ftc")
+    good = simulate(s, "ftc", "monolithic")
     out = tmp_path / "out"
     write_results(out, s, {"ftc": good})
     before = (out / s.name / "ftc.csv").read_bytes()

@@ -3,10 +3,11 @@ import math
 
 import pytest
 
-from supercav_cosim.plant import (PlantConfig, cavitator_angle_of_attack, cavitator_force, dive_plane_derivatives,
-                                  fin_force, gravity_force, planing_angle, planing_force, planing_immersion,
-                                  plant_outputs, rk4_step)
-from supercav_cosim.vehicle import VehicleParams
+from supercav_cosim.model.blocks import PlantBlock
+from supercav_cosim.model.plant import (cavitator_angle_of_attack, cavitator_force, dive_plane_derivatives, fin_force,
+                                        gravity_force, planing_angle, planing_force, planing_immersion, plant_outputs,
+                                        rk4_step)
+from supercav_cosim.model.vehicle import VehicleParams
 
 P = VehicleParams()
 # Common factors (Table 1, rho = 1000):
@@ -147,5 +148,5 @@ def test_plant_outputs_report_contact_and_angles():
 
 
 def test_plant_config_from_values_maps_the_planing_enumeration():
-    cfg = PlantConfig.from_values({"planing_model": 1, "substeps": 3, "theta0": 0.01})
+    cfg = PlantBlock.configure({"planing_model": 1, "substeps": 3, "theta0": 0.01})
     assert cfg.planing_model == "restoring" and cfg.substeps == 3 and cfg.initial.theta == 0.01

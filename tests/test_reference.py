@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from supercav_cosim.reference import ReferenceConfig, reference_sample
+from supercav_cosim.model.reference import ReferenceConfig, reference_sample
 
 V = 75.0
 

@@ -1,7 +1,7 @@
 """Communication points hit every event exactly."""
 import pytest
 
-from supercav_cosim.timegrid import communication_points
+from supercav_cosim.cosim.timegrid import communication_points
 
 
 def test_uniform_grid_without_accumulated_round_off():

@@ -3,8 +3,8 @@ import math
 
 import pytest
 
-from supercav_cosim.parameters import ParameterError
-from supercav_cosim.vehicle import VehicleParams
+from supercav_cosim.model.specs import ParameterError
+from supercav_cosim.model.vehicle import VehicleParams
 
 # Table 1: g = 9.81, m = 2, R_n = 0.0191, R = 0.0508, L = 1.8, C_x0 = 0.82, n = 0.5, V = 75, sigma = 0.03;
 # rho = 1000.  Hand calculation, 6 significant digits:

@@ -1,6 +1,6 @@
 """System descriptions for other tools: an SSP 1.0 archive and an Open Simulation Platform configuration.
 
-Both are written from the same :class:`~supercav_cosim.master.System` the master runs, with lxml:
+Both are written from the same :class:`~.system.System` the master runs, with lxml:
 
 * ``SupercavLoop.ssp``: ``SystemStructure.ssd`` (components with their connectors, each bound to a parameter
   set with the scenario's values; the connections; a DefaultExperiment with the OSP fixed-step annotation that
@@ -24,7 +24,7 @@ from typing import Any
 from fmpy import read_model_description
 from lxml import etree
 
-from .master import Component, Connection, System
+from .system import Component, Connection, System
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"

@@ -1,111 +1,44 @@
 """An FMI 2.0 co-simulation master on fmpy's low-level API (``fmpy.fmi2.FMU2Slave``).
 
-The system is data, as an SSP would hold it: a list of :class:`Component` (instance name, FMU, parameter
-values) and a list of :class:`Connection` (``instance.output -> instance.input``).  The master knows nothing
-about the vehicle; :func:`loop_system` builds the project's plant/controller/faults loop from a scenario, and a
-user can add a component (a sensor-noise block, a second vehicle) by adding to the lists.
+The system is data (:mod:`.system`): components (instance name, FMU, parameter values) and connections
+(``instance.output -> instance.input``).  The master knows nothing about the FMUs beyond their
+modelDescription.xml: a user adds a component (a sensor-noise block, a second vehicle) by adding to the lists.
 
 Algorithm:
 
 * instantiate every component, set up the experiment, enter initialisation, apply the parameters, then
   exchange values along the connections (one pass per component, so values propagate along any acyclic
-  chain: the controller sees the plant's initial outputs), and exit initialisation;
+  chain: a controller sees the plant's initial outputs), and exit initialisation;
 * communication points on a fixed step that also hits every event time (fault onsets and ends) exactly;
 * Gauss-Seidel: in component order, set a component's inputs from the current outputs, step it, read its
   outputs; Jacobi: every component steps on the outputs of the previous communication point;
 * per component and step one vectorised fmi2SetReal and one fmi2GetReal (plus fmi2GetBoolean where a
-  Boolean is recorded), with value references resolved once and the value buffers allocated once.
+  Boolean is recorded), with value references resolved once and the value buffers allocated once.  Every
+  status is checked by :func:`~.fmi2.check_status`.
 
 Recording, row k at t_k: a *sampled* component (all of its Real outputs have variability discrete, a
 zero-order-hold block) is read after its doStep(t_k), giving the value it holds over [t_k, t_k+1); any other
 component is read before its doStep(t_k), after its inputs are set.  At the final time sampled components
-repeat their last values.  This is the row layout of the monolithic engine (results.py).
+repeat their last values.
 """
 from __future__ import annotations
 
 import ctypes
-import math
 import shutil
 import sys
 import tempfile
 import time as _time
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Sequence
 
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
 
-from .results import COLUMNS, Trajectory
+from .fmi2 import FMI2_DISCARD, FMI2_OK, check_status
+from .system import Component, CosimError, System
 from .timegrid import communication_points
-
-
-class CosimError(RuntimeError):
-    """A co-simulation that could not be set up or run (bad wiring, an FMU that failed)."""
-
-
-@dataclass(frozen=True)
-class Component:
-    """One FMU instance of the system."""
-
-    name: str
-    fmu: Path
-    parameters: Mapping[str, Any] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class Connection:
-    """``source.output -> target.input``."""
-
-    source: str
-    output: str
-    target: str
-    input: str
-
-    @classmethod
-    def parse(cls, text: str) -> "Connection":
-        """From ``"plant.z -> controller.z"``."""
-        left, right = (s.strip() for s in text.split("->"))
-        (s, o), (t, i) = left.split(".", 1), right.split(".", 1)
-        return cls(s, o, t, i)
-
-
-@dataclass(frozen=True)
-class System:
-    """Components in stepping order (for Gauss-Seidel) and the connections between them."""
-
-    components: Sequence[Component]
-    connections: Sequence[Connection]
-
-
-# ---------------------------------------------------------------------------------------------
-# The project's loop
-# ---------------------------------------------------------------------------------------------
-#: plant -> controller -> faults -> plant, by connector name
-LOOP_CONNECTIONS = [Connection.parse(c) for c in (
-    "plant.z -> controller.z", "plant.theta -> controller.theta", "plant.w -> controller.w",
-    "plant.q -> controller.q",
-    "controller.delta_f_cmd -> faults.delta_f_cmd", "controller.delta_c_cmd -> faults.delta_c_cmd",
-    "faults.delta_f -> plant.delta_f", "faults.delta_c -> plant.delta_c",
-)]
-#: model identifier of each instance of the loop
-LOOP_MODELS = {"plant": "SupercavitatingVehicle", "controller": "AdaptiveFTCController",
-               "faults": "ActuatorFaultInjector"}
-
-
-def loop_system(scenario, law: str, fmu_dir: str | Path) -> System:
-    """The plant/controller/faults loop of ``scenario`` with control law ``law``.
-
-    Gauss-Seidel order: controller, faults, plant (the monolithic engine's zero-order hold).  FMUs come from
-    ``fmu_dir`` unless the scenario's ``[fmus]`` table names others.
-    """
-    params = scenario.component_parameters(law)
-    comps = []
-    for name in ("controller", "faults", "plant"):
-        path = scenario.fmus.get(name, Path(fmu_dir) / f"{LOOP_MODELS[name]}.fmu")
-        comps.append(Component(name, Path(path), params[name]))
-    return System(comps, LOOP_CONNECTIONS)
+from .trajectory import Trajectory
 
 
 # ---------------------------------------------------------------------------------------------
@@ -115,7 +48,7 @@ class _Instance:
     """An instantiated component with its value references and buffers resolved once."""
 
     def __init__(self, comp: Component, unzip_root: Path, messages: list):
-        if not comp.fmu.is_file():
+        if not Path(comp.fmu).is_file():
             raise CosimError(f"{comp.name}: no such FMU {comp.fmu}")
         self.name = comp.name
         self.md = read_model_description(str(comp.fmu))
@@ -125,7 +58,7 @@ class _Instance:
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=comp.name)
 
         def log(env, instance, status, category, message):
-            if status >= 2:  # discard, error, fatal
+            if status >= FMI2_DISCARD:
                 messages.append(f"{instance.decode()}: {message.decode()}")
 
         self._logger = fmi2CallbackLoggerTYPE(log)
@@ -133,10 +66,22 @@ class _Instance:
         cb.logger, cb.allocateMemory, cb.freeMemory = (self._logger, defaultCallbacks.allocateMemory,
                                                        defaultCallbacks.freeMemory)
         self._callbacks = cb
-        self.fmu.instantiate(callbacks=cb)
+        try:
+            self.fmu.instantiate(callbacks=cb)
+        except Exception as e:  # noqa: BLE001 - fmpy raises a bare Exception when fmi2Instantiate returns NULL
+            raise CosimError(f"{comp.name}: fmi2Instantiate failed: {e}") from None
+        self.c = self.fmu.component
+        self.dll = self.fmu.dll
         reals = [v for v in self.md.modelVariables if v.causality == "output" and v.type == "Real"]
         self.sampled = bool(reals) and all(v.variability == "discrete" for v in reals)
         self.parameters = comp.parameters
+        self.calls = 0
+
+    def call(self, function: str, *args) -> int:
+        """Call the FMI function ``function`` of this instance; its status is checked."""
+        status = getattr(self.dll, function)(self.c, *args)
+        check_status(status, self.name, function)
+        return status
 
     def var(self, name: str, causality: str):
         v = self.vars.get(name)
@@ -149,15 +94,17 @@ class _Instance:
             v = self.vars.get(name)
             if v is None or v.causality not in ("parameter", "input"):
                 raise CosimError(f"{self.name} has no parameter named {name!r}")
-            vr = [v.valueReference]
+            vr = (ctypes.c_uint * 1)(v.valueReference)
             if v.type == "Real":
-                self.fmu.setReal(vr, [float(value)])
+                function, buf = "fmi2SetReal", (ctypes.c_double * 1)(float(value))
             elif v.type in ("Integer", "Enumeration"):
-                self.fmu.setInteger(vr, [int(value)])
+                function, buf = "fmi2SetInteger", (ctypes.c_int * 1)(int(value))
             elif v.type == "Boolean":
-                self.fmu.setBoolean(vr, [bool(value)])
+                function, buf = "fmi2SetBoolean", (ctypes.c_int * 1)(bool(value))
             else:
-                self.fmu.setString(vr, [str(value)])
+                function, buf = "fmi2SetString", (ctypes.c_char_p * 1)(str(value).encode())
+            status = getattr(self.dll, function)(self.c, vr, 1, buf)
+            check_status(status, self.name, function, f" of {name} = {value!r}")
 
     def prepare_io(self, inputs: list[str], outputs: list[str], booleans: list[str]) -> None:
         """Resolve value references and allocate ctypes buffers for the vectorised calls."""
@@ -192,24 +139,25 @@ class _Instance:
         self._get = f.dll.fmi2GetReal
         self._get_bool = f.dll.fmi2GetBoolean
         self._step = f.dll.fmi2DoStep
-        self.c = f.component
-        self.calls = 0
 
     def set_inputs(self) -> None:
         if self.n_in:
             self.calls += 1
-            if self._set(self.c, self.in_vr, self.n_in, self.in_val) > 1:
-                raise CosimError(f"{self.name}: fmi2SetReal failed")
+            status = self._set(self.c, self.in_vr, self.n_in, self.in_val)
+            if status != FMI2_OK:
+                check_status(status, self.name, "fmi2SetReal")
 
     def read_outputs(self) -> None:
         if self.n_out:
             self.calls += 1
-            if self._get(self.c, self.out_vr, self.n_out, self.out_val) > 1:
-                raise CosimError(f"{self.name}: fmi2GetReal failed")
+            status = self._get(self.c, self.out_vr, self.n_out, self.out_val)
+            if status != FMI2_OK:
+                check_status(status, self.name, "fmi2GetReal")
         if self.n_bool:
             self.calls += 1
-            if self._get_bool(self.c, self.bool_vr, self.n_bool, self.bool_val) > 1:
-                raise CosimError(f"{self.name}: fmi2GetBoolean failed")
+            status = self._get_bool(self.c, self.bool_vr, self.n_bool, self.bool_val)
+            if status != FMI2_OK:
+                check_status(status, self.name, "fmi2GetBoolean")
 
     def record_latest(self) -> None:
         """Record the values last read (of a continuous component: after its previous step)."""
@@ -221,25 +169,56 @@ class _Instance:
         self.record_latest()
         if self.n_ff:
             self.calls += 1
-            if self._get(self.c, self.ff_vr, self.n_ff, self.ff_val) > 1:
-                raise CosimError(f"{self.name}: fmi2GetReal failed")
+            status = self._get(self.c, self.ff_vr, self.n_ff, self.ff_val)
+            if status != FMI2_OK:
+                check_status(status, self.name, "fmi2GetReal")
             rec, val = self.rec_val, self.ff_val
             for j, i in enumerate(self.ff_pos):
                 rec[i] = val[j]
 
     def do_step(self, t: float, h: float) -> None:
         self.calls += 1
-        if self._step(self.c, t, h, 1) > 1:
-            raise CosimError(f"{self.name}: fmi2DoStep({t:.17g}, {h:.17g}) failed")
+        status = self._step(self.c, t, h, 1)
+        if status != FMI2_OK:
+            check_status(status, self.name, "fmi2DoStep", f"({t:.17g}, {h:.17g})")
 
 
 def run_system(system: System, start: float, stop: float, step: float, events: Sequence[float] = (),
                coupling: str = "gauss-seidel", record: Sequence[str] | None = None,
                progress: bool = False, stats: dict | None = None) -> Trajectory:
-    """Co-simulate ``system`` and return the recorded outputs (``instance.output`` columns).
+    """Co-simulate ``system`` from ``start`` to ``stop`` and return the recorded outputs.
 
-    ``stats``, if given, receives ``steps``, ``fmi_calls_per_step`` (set/get/doStep in the stepping loop) and
-    ``loop_s``, the wall time of the stepping loop alone (without loading and initialising the FMUs).
+    Parameters
+    ----------
+    system : System
+        The components, in Gauss-Seidel stepping order, and the connections between them.
+    start, stop : float
+        Start and stop time, s.
+    step : float
+        Communication step h, s; the last step may be shorter so that the grid ends at ``stop``.
+    events : sequence of float, optional
+        Times the grid must hit exactly (a fault onset): a point is moved onto each, or inserted.
+    coupling : {"gauss-seidel", "jacobi"}
+        Gauss-Seidel steps the components in order, each on the latest outputs; Jacobi steps all of them on
+        the outputs of the previous communication point.
+    record : sequence of str, optional
+        ``instance.output`` columns to record (default: every output of every component).
+    progress : bool
+        Print the simulated time and speed to stderr about once a second.
+    stats : dict, optional
+        Receives ``steps``, ``fmi_calls_per_step`` (set/get/doStep in the stepping loop) and ``loop_s``, the wall
+        time of the stepping loop alone (without loading and initialising the FMUs).
+
+    Returns
+    -------
+    Trajectory
+        ``time`` and the recorded columns, one row per communication point (row layout: the module docstring).
+
+    Raises
+    ------
+    CosimError
+        Bad wiring (an unknown component or variable, duplicate names), a missing FMU, or an FMI call that
+        returned fmi2Discard or worse (:class:`~.fmi2.FmiCallError`, with the FMUs' last logged messages).
     """
     if coupling not in ("gauss-seidel", "jacobi"):
         raise CosimError(f"unknown coupling {coupling!r}")
@@ -262,26 +241,21 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
         if record is None:
             record = [f"{n}.{v.name}" for n, i in insts.items() for v in i.md.modelVariables
                       if v.causality == "output"]
-        return _run(insts, system, grid, coupling, list(record), messages, progress, stats)
+        return _run(insts, system, grid, coupling, list(record), progress, stats)
     except Exception as e:
-        if messages and not isinstance(e, CosimError):
-            raise CosimError(f"{e}; FMU messages: {' | '.join(messages[-5:])}") from e
-        raise
+        if not messages:
+            raise
+        raise CosimError(f"{e}; FMU messages: {' | '.join(messages[-5:])}") from e
     finally:
         for inst in insts.values():
-            try:
-                inst.fmu.terminate()
-            except Exception:  # noqa: BLE001 - an FMU in error state may refuse; free it anyway
-                pass
-            try:
-                inst.fmu.freeInstance()
-            except Exception:  # noqa: BLE001
-                pass
+            # an FMU in an error state may refuse to terminate (its status is not checked); it is freed anyway
+            inst.dll.fmi2Terminate(inst.c)
+            inst.fmu.freeInstance()   # fmi2FreeInstance, then the shared library is unloaded
         shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _run(insts: dict[str, _Instance], system: System, grid: list[float], coupling: str, record: list[str],
-         messages: list[str], progress: bool, stats: dict | None) -> Trajectory:
+         progress: bool, stats: dict | None) -> Trajectory:
     order = [insts[c.name] for c in system.components]
     # what each component must read (connections + recorded) and write (connections)
     reads: dict[str, list[str]] = {n: [] for n in insts}
@@ -326,8 +300,8 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
     # ---- initialisation, with an exchange so that every input sees its source's initial output ----
     t0 = grid[0]
     for inst in order:
-        inst.fmu.setupExperiment(startTime=t0, stopTime=grid[-1])
-        inst.fmu.enterInitializationMode()
+        inst.call("fmi2SetupExperiment", 0, 0.0, t0, 1, grid[-1])
+        inst.call("fmi2EnterInitializationMode")
         inst.apply_parameters()
     for _ in range(len(order)):
         for inst in order:
@@ -336,7 +310,7 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
             pull(inst)
             inst.set_inputs()
     for inst in order:
-        inst.fmu.exitInitializationMode()
+        inst.call("fmi2ExitInitializationMode")
         inst.read_outputs()
 
     data = np.empty((len(grid), len(record)))
@@ -351,8 +325,7 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
         try:
             step_fn(order, continuous, pull, t, h)
         except Exception as e:
-            raise CosimError(f"step at t = {t:g} failed: {e}" + (f"; {' | '.join(messages[-5:])}" if messages
-                                                                  else "")) from None
+            raise CosimError(f"step at t = {t:g} failed: {e}") from None
         store_row(data[k])
         if ticker:
             ticker.update(t + h - t0)
@@ -413,17 +386,3 @@ class _Progress:
             self.last = now
             print(f"  t = {done:8.3f} s  {100 * done / self.span:5.1f} %  ({done / (now - self.t0):.2f} s/s)",
                   file=sys.stderr, flush=True)
-
-
-# ---------------------------------------------------------------------------------------------
-def simulate_cosim(scenario, law: str, coupling: str = "gauss-seidel", fmu_dir: str | Path | None = None,
-                   progress: bool = False, stats: dict | None = None) -> Trajectory:
-    """Co-simulate the scenario's loop; columns as the monolithic engine's (results.COLUMNS)."""
-    from .build import ROOT, build_fmus, fmus_are_current
-
-    fmu_dir = Path(fmu_dir) if fmu_dir is not None else ROOT / "build"
-    if not fmus_are_current(fmu_dir):
-        build_fmus(fmu_dir, quiet=not progress)
-    system = loop_system(scenario, law, fmu_dir)
-    return run_system(system, scenario.start, scenario.stop, scenario.step, scenario.event_times(), coupling,
-                      record=COLUMNS[1:], progress=progress, stats=stats)

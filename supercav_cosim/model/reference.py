@@ -7,7 +7,7 @@ Kinds:
 * ``step``: depth z until ``time``, then ``z_final``; theta, w, q constant (derivatives taken as 0).
 * ``ramp``: depth z + rate (t - time) after ``time``.
 * ``sine``: depth z + amplitude cos(omega t + phase).  With z = -1, amplitude = 1, omega = 1 this is the
-  project's reading of the continuous tracking (43) (MODEL-NOTES): z_d = cos t - 1, z_d' = -sin t.
+  project's reading of the continuous tracking (43) (docs/MODEL.md, "References"): z_d = cos t - 1, z_d' = -sin t.
 * ``external`` (FMU only): the reference arrives on the controller's inputs.
 
 For ``ramp`` and ``sine`` the pitch reference is chosen consistent with the kinematics at constant w_d,
@@ -16,29 +16,12 @@ x1d' = A x1d + x2d (Section 3.2): theta_d = (w_d - z_d')/V and q_d = theta_d' = 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Mapping, NamedTuple
 
-from .parameters import ParameterSpec, checked_values, spec_table
+from .parameters import REFERENCE_SPECS, default_field
+from .specs import checked_values, spec_table
 
-REFERENCE_KINDS = {"external": 0, "setpoint": 1, "step": 2, "ramp": 3, "sine": 4}
-
-REFERENCE_SPECS: list[ParameterSpec] = [
-    ParameterSpec("kind", int, REFERENCE_KINDS["setpoint"],
-                  "Reference source: 0 = external (inputs), 1 = setpoint, 2 = step, 3 = ramp, 4 = sine",
-                  min=0, max=4, choices=REFERENCE_KINDS),
-    ParameterSpec("z", float, 0.0, "Set-point (or base) depth z_d", "m"),
-    ParameterSpec("theta", float, 0.0, "Set-point pitch theta_d (setpoint and step)", "rad",
-                  min=-math.pi / 2, max=math.pi / 2),
-    ParameterSpec("w", float, 0.0, "Set-point body-z velocity w_d", "m/s"),
-    ParameterSpec("q", float, 0.0, "Set-point pitch rate q_d (setpoint and step)", "rad/s"),
-    ParameterSpec("time", float, 0.0, "Time of the step, or start of the ramp", "s"),
-    ParameterSpec("z_final", float, 0.0, "Depth after the step", "m"),
-    ParameterSpec("rate", float, 0.0, "Depth rate of the ramp", "m/s"),
-    ParameterSpec("amplitude", float, 1.0, "Depth amplitude of the sine", "m"),
-    ParameterSpec("omega", float, 1.0, "Angular frequency of the sine", "rad/s", min=0.0),
-    ParameterSpec("phase", float, 0.0, "Phase of the sine", "rad"),
-]
 REFERENCE_TABLE = spec_table(REFERENCE_SPECS)
 
 
@@ -56,17 +39,17 @@ class RefSample(NamedTuple):
 class ReferenceConfig:
     """Parameters of the built-in reference generator (see the module docstring)."""
 
-    kind: str = "setpoint"
-    z: float = 0.0
-    theta: float = 0.0
-    w: float = 0.0
-    q: float = 0.0
-    time: float = 0.0
-    z_final: float = 0.0
-    rate: float = 0.0
-    amplitude: float = 1.0
-    omega: float = 1.0
-    phase: float = 0.0
+    kind: str = default_field(REFERENCE_SPECS, "kind")
+    z: float = default_field(REFERENCE_SPECS, "z")
+    theta: float = default_field(REFERENCE_SPECS, "theta")
+    w: float = default_field(REFERENCE_SPECS, "w")
+    q: float = default_field(REFERENCE_SPECS, "q")
+    time: float = default_field(REFERENCE_SPECS, "time")
+    z_final: float = default_field(REFERENCE_SPECS, "z_final")
+    rate: float = default_field(REFERENCE_SPECS, "rate")
+    amplitude: float = default_field(REFERENCE_SPECS, "amplitude")
+    omega: float = default_field(REFERENCE_SPECS, "omega")
+    phase: float = default_field(REFERENCE_SPECS, "phase")
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> "ReferenceConfig":

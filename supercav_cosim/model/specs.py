@@ -1,10 +1,9 @@
-"""Parameter declarations shared by the library, the scenario loader and the FMUs.
+"""The declaration types: :class:`ParameterSpec` (a parameter) and :class:`SignalSpec` (an input or output).
 
-Every block (plant, controller, fault injector) declares its parameters once, as a list of
-:class:`ParameterSpec`.  The scenario loader checks TOML values against it, the FMU adapters declare
-their FMI variables from it (name, unit, description, min/max, start), and the block's dataclass is
-built from a flat ``{name: value}`` dict through it.  That is the "one source of truth" for names,
-defaults and ranges.
+Every parameter of every block is declared once, as a :class:`ParameterSpec` in :mod:`.parameters`; the
+scenario loader checks TOML values against it, the FMU declares its FMI variables from it (name, unit,
+description, min/max, start), and the equations' dataclasses take their defaults from it.  A block's
+inputs and outputs are :class:`SignalSpec` lists in :mod:`.blocks`.
 """
 from __future__ import annotations
 

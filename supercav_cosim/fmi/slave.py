@@ -1,30 +1,35 @@
-"""FMI glue shared by the three pythonfmu slaves (no equations here).
+"""The pythonfmu slave that turns a block of ``model/`` into an FMI 2.0 co-simulation FMU (no equations here).
 
-:class:`SupercavFmu` declares the FMI variables of a block from its :class:`ParameterSpec` and
-:class:`SignalSpec` lists, and gives every slave the same behaviour:
+A slave in ``fmu_src/`` names its block (``block = PlantBlock``) and its description; :class:`BlockSlave`
+declares the FMI variables from the block's declarations and gives every FMU the same behaviour:
 
 * parameters are checked when set (range, type, NaN) and again, across fields, when initialisation ends;
   inputs must be finite.  A bad value is not applied; it is reported through the FMI logger with the
   variable's name and status error (the FMU's native shim then returns fmi2Error, not fmi2Fatal);
+* fmi2DoStep must start at the FMU's current time and have a finite, positive step size; otherwise it is
+  refused with both numbers in the message, as the Modelica Reference-FMUs do;
 * no exception escapes to pythonfmu (which would make it fmi2Fatal): an unexpected one is logged as an error
   and leaves the instance in an error state, in which doStep refuses to run;
 * outputs are available in initialisation mode and follow the inputs set there, so a master can exchange
   values before the first step;
-* get/set FMU state covers the whole internal state (block memory, time, mode), and serialises to JSON.
+* get/set FMU state covers the whole internal state (block memory, inputs, time, mode), and serialises to JSON.
 
-The slave modules import this class *as* ``Fmi2Slave`` (``class X(Fmi2Slave):``) because pythonfmu's export
-library finds the slave class by that literal pattern in the module's source.
+This module runs inside the FMUs (it is vendored with ``model/``): standard library, pythonfmu and
+``model/`` only.  The slave modules import :class:`BlockSlave` *as* ``Fmi2Slave`` (``class X(Fmi2Slave):``)
+because pythonfmu's export library finds the slave class by that literal pattern in the module's source.
 """
 from __future__ import annotations
 
 import json
 import math
+import sys
 from typing import Any
 
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
-from .parameters import ParameterError, ParameterSpec, SignalSpec
+from ..model.blocks import Block
+from ..model.specs import ParameterError, SignalSpec
 
 AUTHOR = "supercav-cosim"
 LICENSE = "MIT"
@@ -37,84 +42,81 @@ LOG_CATEGORIES = {
     "logAll": "All messages",
 }
 
+#: relative tolerance on fmi2DoStep's currentCommunicationPoint against the FMU's time: a host's clock that
+#: adds h each step, or converts integer nanoseconds, differs from the FMU's t + h by a few ulps
+TIME_RELATIVE_TOLERANCE = 1e-9
+
+
+#: references to the slave modules' globals, one per class statement run (see BlockSlave.__init_subclass__)
+_SLAVE_MODULE_GLOBALS: list[dict] = []
+
 
 def _variable(kind: type, name: str, **kw):
     return {float: Real, int: Integer, bool: Boolean}[kind](name, **kw)
 
 
-class SupercavFmu(Fmi2Slave):
-    """Base of the project's slaves.  Subclasses set the spec lists and implement the four hooks."""
+class BlockSlave(Fmi2Slave):
+    """Base of the project's slaves: a subclass sets ``block`` (a :class:`~..model.blocks.Block` class)."""
 
-    PARAMETERS: list[ParameterSpec] = []
-    INPUTS: list[SignalSpec] = []
-    OUTPUTS: list[SignalSpec] = []
-    #: A sampled (zero-order-hold) block keeps the outputs it computed at the start of a step; a continuous
-    #: block's outputs are functions of its state at the end of the step and of its current inputs.
-    SAMPLED = False
+    block: type[Block] = Block
     log_categories = LOG_CATEGORIES
     author = AUTHOR
     license = LICENSE
     version = VERSION
     #: the paper's experiments: 20 s at h = 1 ms
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0, step_size=1e-3)
-    #: outputs that depend directly on inputs (name -> input names): ModelStructure/Outputs dependencies
-    FEEDTHROUGH: dict[str, list[str]] = {}
-
-    # ---- hooks -------------------------------------------------------------------------------
-    def configure(self, values: dict[str, Any]) -> None:
-        """Build the block's configuration and initial memory from parameter values (may raise
-        ParameterError)."""
-        raise NotImplementedError
-
-    def sample_outputs(self, t: float, commit: bool) -> tuple:
-        """The outputs at time t from the current inputs and memory, in OUTPUTS order.  ``commit`` is true
-        when called at the start of a step (the block may then update its memory)."""
-        raise NotImplementedError
-
-    def advance(self, t: float, h: float) -> None:
-        """Integrate the block's continuous memory from t to t + h (after sample_outputs)."""
-
-    def internal_state(self) -> dict:
-        """JSON-able copy of the memory (for get/set FMU state)."""
-        return {}
-
-    def restore_internal_state(self, state: dict) -> None:
-        """Inverse of internal_state."""
 
     # ---- construction ------------------------------------------------------------------------
+    def __init_subclass__(cls, **kwargs):
+        # pythonfmu 0.7's export library (findClass in PySlaveInstance.cpp) runs the slave module's source again
+        # in the module's globals on every fmi2Instantiate, and then releases those globals with Py_DECREF
+        # although PyModule_GetDict lent them: one reference lost per instantiation.  A slave module whose
+        # functions hold no reference to its globals (ours declare, they define no function) then has its
+        # __dict__ freed under it and the garbage collector crashes the host.  That re-run defines the slave
+        # class again, so one reference kept here per class statement gives back, before the Py_DECREF, the
+        # one each re-run takes; the first, at import, is the module's spare.
+        super().__init_subclass__(**kwargs)
+        module = sys.modules.get(cls.__module__)
+        if module is not None:
+            _SLAVE_MODULE_GLOBALS.append(vars(module))
+
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.values: dict[str, Any] = {s.name: s.default for s in self.PARAMETERS}
-        self.inputs: dict[str, Any] = {s.name: s.start for s in self.INPUTS}
+        block = self.block
+        self.values: dict[str, Any] = {s.name: s.default for s in block.PARAMETERS}
+        self.inputs: list[Any] = [s.start for s in block.INPUTS]
+        self.model: Block | None = None
         self._outputs: tuple | None = None
-        self._specs = {s.name: s for s in self.PARAMETERS}
+        self._specs = {s.name: s for s in block.PARAMETERS}
         self.mode = "instantiated"   # instantiated | initialization | step | error
         self.start_time = 0.0
         self.time = 0.0
-        for spec in self.PARAMETERS:
+        for spec in block.PARAMETERS:
             self.register_variable(_variable(
                 spec.kind, spec.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                 description=spec.description, getter=lambda n=spec.name: self.values[n],
                 setter=lambda v, n=spec.name: self._set_parameter(n, v)), nested=False)
-        for sig in self.INPUTS:
+        for i, sig in enumerate(block.INPUTS):
             self.register_variable(_variable(
                 sig.kind, sig.name, causality=Fmi2Causality.input,
                 variability=Fmi2Variability.continuous if sig.kind is float else Fmi2Variability.discrete,
-                description=sig.description, getter=lambda n=sig.name: self.inputs[n],
-                setter=lambda v, n=sig.name: self._set_input(n, v)), nested=False)
-        for i, sig in enumerate(self.OUTPUTS):
+                description=sig.description, getter=lambda i=i: self.inputs[i],
+                setter=lambda v, i=i: self._set_input(i, v)), nested=False)
+        for i, sig in enumerate(block.OUTPUTS):
             self.register_variable(_variable(
                 sig.kind, sig.name, causality=Fmi2Causality.output, variability=self.output_variability(sig),
                 description=sig.description, getter=lambda i=i: self._output(i)), nested=False)
-        # fast paths of the per-step calls: value reference -> input name / output position
+        # fast paths of the per-step calls: value reference -> input / output position
         by_name = {v.name: vr for vr, v in self.vars.items()}
-        self._input_by_vr = {by_name[s.name]: s.name for s in self.INPUTS if s.kind is float}
-        self._output_by_vr = {by_name[s.name]: i for i, s in enumerate(self.OUTPUTS) if s.kind is float}
-        self._bool_output_by_vr = {by_name[s.name]: i for i, s in enumerate(self.OUTPUTS) if s.kind is bool}
+        self._input_by_vr = {by_name[s.name]: i for i, s in enumerate(block.INPUTS) if s.kind is float}
+        self._output_by_vr = {by_name[s.name]: i for i, s in enumerate(block.OUTPUTS) if s.kind is float}
+        self._bool_output_by_vr = {by_name[s.name]: i for i, s in enumerate(block.OUTPUTS) if s.kind is bool}
 
-    def output_variability(self, sig: SignalSpec) -> Fmi2Variability:
+    @classmethod
+    def output_variability(cls, sig: SignalSpec) -> Fmi2Variability:
         """discrete for sampled blocks and booleans, continuous otherwise."""
-        return Fmi2Variability.continuous if sig.kind is float and not self.SAMPLED else Fmi2Variability.discrete
+        continuous = sig.kind is float and not cls.block.SAMPLED
+        return Fmi2Variability.continuous if continuous else Fmi2Variability.discrete
 
     # ---- errors and logging --------------------------------------------------------------------
     def error(self, message: str, fatal_to_instance: bool = False) -> None:
@@ -143,29 +145,30 @@ class SupercavFmu(Fmi2Slave):
             return
         self._outputs = None
 
-    def _set_input(self, name: str, value: Any) -> None:
+    def _set_input(self, i: int, value: Any) -> None:
         if isinstance(value, float) and not math.isfinite(value):
-            self.error(f"input {name} = {value!r}: not finite; the previous value {self.inputs[name]!r} is kept")
+            self.error(f"input {self.block.INPUTS[i].name} = {value!r}: not finite; the previous value "
+                       f"{self.inputs[i]!r} is kept")
             return
-        self.inputs[name] = value
-        if self.mode != "step" or not self.SAMPLED:
+        self.inputs[i] = value
+        if self.mode != "step" or not self.block.SAMPLED:
             self._outputs = None   # outputs follow the inputs, except those held by a sampled block
 
     def set_real(self, vrs, values):
         if self.mode == "step":
             try:  # the per-step call: inputs only (a KeyError sends anything else to the generic path)
-                names = [self._input_by_vr[vr] for vr in vrs]
+                positions = [self._input_by_vr[vr] for vr in vrs]
             except KeyError:
-                names = None
-            if names is not None:
+                positions = None
+            if positions is not None:
                 # _set_input inlined for finite values (this runs on every step); it handles the rest
                 current = self.inputs
-                for name, v in zip(names, values):
+                for i, v in zip(positions, values):
                     if math.isfinite(v):
-                        current[name] = v
+                        current[i] = v
                     else:
-                        self._set_input(name, v)
-                if not self.SAMPLED:
+                        self._set_input(i, v)
+                if not self.block.SAMPLED:
                     self._outputs = None
                 return
         self._guard("fmi2SetReal", super().set_real, vrs, values)
@@ -214,13 +217,11 @@ class SupercavFmu(Fmi2Slave):
         """The outputs now, computed when first asked for after a change (the single place that does it)."""
         if self._outputs is None:
             if self.mode == "error":
-                return tuple(sig.start for sig in self.OUTPUTS)
-            if self.mode == "step":
-                self._outputs = self.sample_outputs(self.time, commit=False)
-            else:
-                # before the first step: configure from the current parameters, sample without committing
-                self.configure(self.values)
-                self._outputs = self.sample_outputs(self.start_time, commit=False)
+                return tuple(sig.start for sig in self.block.OUTPUTS)
+            if self.mode != "step":
+                # before the first step: from the current parameters, at the start time
+                self.model = self.block.from_values(self.values, self.start_time)
+            self._outputs = self.model.outputs(self.inputs, self.time)
         return self._outputs
 
     def _output(self, i: int):
@@ -236,23 +237,30 @@ class SupercavFmu(Fmi2Slave):
 
     def exit_initialization_mode(self):
         def finish():
-            self.configure(self.values)
+            self.model = self.block.from_values(self.values, self.start_time)
             self.time = self.start_time
-            self._outputs = self.sample_outputs(self.start_time, commit=False)
+            self._outputs = self.model.outputs(self.inputs, self.time)
             self.mode = "step"
         self._guard("fmi2ExitInitializationMode", finish)
 
     def do_step(self, current_time, step_size):
+        t, h = float(current_time), float(step_size)
         if self.mode != "step":
-            self.error(f"doStep at t = {current_time}: the instance is not initialised or is in an error state",
+            self.error(f"fmi2DoStep at t = {t!r}: the instance is not initialised or is in an error state",
                        fatal_to_instance=self.mode == "error")
             return False
-        return bool(self._guard(f"fmi2DoStep at t = {current_time}", self._step, float(current_time),
-                                float(step_size)))
+        if not abs(t - self.time) <= TIME_RELATIVE_TOLERANCE * max(1.0, abs(self.time)):
+            self.error(f"fmi2DoStep: expected currentCommunicationPoint = {self.time!r} but was {t!r}")
+            return False
+        if not (math.isfinite(h) and h > 0.0):
+            self.error(f"fmi2DoStep at t = {t!r}: communicationStepSize must be finite and > 0 but was {h!r}")
+            return False
+        return bool(self._guard(f"fmi2DoStep at t = {t!r}", self._step, t, h))
 
     def _step(self, t: float, h: float) -> bool:
-        held = self.sample_outputs(t, commit=True) if self.SAMPLED else None
-        self.advance(t, h)
+        model = self.model
+        held = model.outputs(self.inputs, t) if self.block.SAMPLED else None
+        model.advance(self.inputs, t, h)
         self.time = t + h
         self._outputs = held
         return True
@@ -261,18 +269,20 @@ class SupercavFmu(Fmi2Slave):
     def _get_fmu_state(self) -> dict:
         return json.loads(json.dumps({
             "values": self.values, "inputs": self.inputs, "mode": self.mode, "time": self.time,
-            "start_time": self.start_time, "outputs": self._outputs, "internal": self.internal_state()}))
+            "start_time": self.start_time, "outputs": self._outputs,
+            "memory": self.model.state() if self.model is not None else None}))
 
     def _set_fmu_state(self, state: dict) -> None:
         def restore():
             self.values = dict(state["values"])
-            self.inputs = dict(state["inputs"])
+            self.inputs = list(state["inputs"])
             self.mode = state["mode"]
             self.time = state["time"]
             self.start_time = state["start_time"]
-            if self.mode in ("step", "error"):
-                self.configure(self.values)
-            self.restore_internal_state(state["internal"])
+            self.model = None
+            if state["memory"] is not None:
+                self.model = self.block.from_values(self.values, self.start_time)
+                self.model.restore(state["memory"])
             self._outputs = tuple(state["outputs"]) if state["outputs"] is not None else None
         self._guard("fmi2SetFMUstate", restore)
 

@@ -1,7 +1,7 @@
 """Vehicle parameters of Table 1 and the quantities derived from them (Eqs 2, 11, 12).
 
 One frozen dataclass, :class:`VehicleParams`, holds Table 1 plus the water density rho (the paper does
-not give it; MODEL-NOTES takes 1000 kg/m^3).  The plant and the controller's nominal model each hold
+not give it; docs/MODEL.md takes 1000 kg/m^3).  The plant and the controller's nominal model each hold
 one instance, so a model mismatch is one edit of one of them.
 """
 from __future__ import annotations
@@ -11,31 +11,10 @@ from dataclasses import dataclass, field, fields
 from functools import cached_property
 from typing import Any, Mapping
 
-from .parameters import ParameterError, ParameterSpec, checked_values, spec_table
+from .parameters import VEHICLE_SPECS, default_field
+from .specs import ParameterError, checked_values, spec_table
 
-#: Table 1 of the paper, plus rho (MODEL-NOTES), with units, descriptions and physical bounds.
-VEHICLE_SPECS: list[ParameterSpec] = [
-    ParameterSpec("g", float, 9.81, "Gravitational acceleration (Table 1)", "m/s2", min=0.0),
-    ParameterSpec("m", float, 2.0, "Density ratio rho_b/rho of vehicle to water (Table 1)", "1",
-                  min=0.0, min_exclusive=True),
-    ParameterSpec("R_n", float, 0.0191, "Cavitator radius (Table 1)", "m", min=0.0, min_exclusive=True),
-    ParameterSpec("R", float, 0.0508, "Vehicle radius of the cylindrical body (Table 1)", "m",
-                  min=0.0, min_exclusive=True),
-    ParameterSpec("L", float, 1.8, "Vehicle length (Table 1)", "m", min=0.0, min_exclusive=True),
-    ParameterSpec("C_x0", float, 0.82, "Cavitator drag coefficient at zero angle of attack (Table 1)", "1",
-                  min=0.0, min_exclusive=True),
-    ParameterSpec("n", float, 0.5, "Effectiveness of the fins relative to the cavitator (Table 1)", "1",
-                  min=0.0),
-    ParameterSpec("V", float, 75.0, "Forward speed, constant (Table 1)", "m/s", min=0.0, min_exclusive=True),
-    ParameterSpec("sigma", float, 0.03, "Cavitation number (Table 1)", "1", min=0.0, min_exclusive=True),
-    ParameterSpec("rho", float, 1000.0, "Water density (not in the paper; MODEL-NOTES)", "kg/m3",
-                  min=0.0, min_exclusive=True),
-]
 VEHICLE_TABLE = spec_table(VEHICLE_SPECS)
-
-
-def _default(name: str) -> Any:
-    return field(default=VEHICLE_TABLE[name].default)
 
 
 @dataclass(frozen=True)
@@ -43,19 +22,19 @@ class VehicleParams:
     """Table 1 parameters (SI units) with the derived quantities of Eqs (2), (11), (12).
 
     Construction validates every value and the derived cavity geometry; a non-physical value raises
-    :class:`~supercav_cosim.parameters.ParameterError` naming the parameter.
+    :class:`~.specs.ParameterError` naming the parameter.
     """
 
-    g: float = _default("g")
-    m: float = _default("m")
-    R_n: float = _default("R_n")
-    R: float = _default("R")
-    L: float = _default("L")
-    C_x0: float = _default("C_x0")
-    n: float = _default("n")
-    V: float = _default("V")
-    sigma: float = _default("sigma")
-    rho: float = _default("rho")
+    g: float = default_field(VEHICLE_SPECS, "g")
+    m: float = default_field(VEHICLE_SPECS, "m")
+    R_n: float = default_field(VEHICLE_SPECS, "R_n")
+    R: float = default_field(VEHICLE_SPECS, "R")
+    L: float = default_field(VEHICLE_SPECS, "L")
+    C_x0: float = default_field(VEHICLE_SPECS, "C_x0")
+    n: float = default_field(VEHICLE_SPECS, "n")
+    V: float = default_field(VEHICLE_SPECS, "V")
+    sigma: float = default_field(VEHICLE_SPECS, "sigma")
+    rho: float = default_field(VEHICLE_SPECS, "rho")
 
     def __post_init__(self) -> None:
         for f in fields(self):

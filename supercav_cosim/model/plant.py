@@ -10,14 +10,11 @@ The hot path is scalar ``math`` on floats: it runs four times per RK4 sub-step.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any, Mapping, NamedTuple
+from typing import NamedTuple
 
-from .parameters import ParameterError, ParameterSpec, SignalSpec, checked_values, spec_table
-from .vehicle import VEHICLE_SPECS, VehicleParams
-
-#: Readings of the planing force (MODEL-NOTES): as printed, Dzielski-Kurdila restoring, or none.
-PLANING_MODELS = {"paper": 0, "restoring": 1, "off": 2}
+from .parameters import PLANING_MODELS
+from .specs import ParameterError
+from .vehicle import VehicleParams
 
 
 class State(NamedTuple):
@@ -83,7 +80,7 @@ def planing_angle(theta: float, w: float, p: VehicleParams) -> float:
 
 
 def planing_force(theta: float, w: float, p: VehicleParams, model: str = "paper") -> tuple[float, float]:
-    """Planing force and moment (Eqs 9, 10, 13) under the reading ``model`` (MODEL-NOTES).
+    """Planing force and moment (Eqs 9, 10, 13) under the reading ``model`` (docs/MODEL.md, "Plant").
 
     * ``paper``: Eq (9) as printed, F = k sin(a) cos(a) (R+h)/(R+2h) [1 - ((R_c-R)/(h+R_c-R))^2] and
       M = k cos^2(a) h^2/(h+R_c-R) (R+h)/(R+2h), with k = 1/2 pi rho R^2 V^2;
@@ -176,61 +173,3 @@ def plant_outputs(x: tuple, delta_f: float, delta_c: float, p: VehicleParams,
     fp, mp = planing_force(theta, w, p, planing)
     return PlantOutputs(cavitator_angle_of_attack(w, delta_c, p), fin_angle_of_attack(w, q, delta_f, p),
                         fp, mp, planing != "off" and planing_immersion(theta, p) > 0.0)
-
-
-# ---------------------------------------------------------------------------------------------
-# Configuration of the plant block
-# ---------------------------------------------------------------------------------------------
-PLANT_SPECS: list[ParameterSpec] = VEHICLE_SPECS + [
-    ParameterSpec("planing_model", int, PLANING_MODELS["paper"],
-                  "Planing force reading: 0 = paper (Eq 9 as printed), 1 = restoring (Dzielski-Kurdila), 2 = off",
-                  min=0, max=2, choices=PLANING_MODELS),
-    ParameterSpec("substeps", int, 1, "RK4 sub-steps per communication step", min=1, max=100000),
-    ParameterSpec("z0", float, 0.0, "Initial depth z (positive down)", "m"),
-    ParameterSpec("theta0", float, 0.0, "Initial pitch angle theta", "rad", min=-math.pi / 2, max=math.pi / 2),
-    ParameterSpec("w0", float, 0.0, "Initial body-z velocity w", "m/s"),
-    ParameterSpec("q0", float, 0.0, "Initial pitch rate q", "rad/s"),
-]
-PLANT_TABLE = spec_table(PLANT_SPECS)
-
-
-@dataclass(frozen=True)
-class PlantConfig:
-    """Everything the plant block is parameterised by."""
-
-    vehicle: VehicleParams = field(default_factory=VehicleParams)
-    planing_model: str = "paper"
-    substeps: int = 1
-    initial: State = State(0.0, 0.0, 0.0, 0.0)
-
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> "PlantConfig":
-        """From flat parameter values (FMU names, see :data:`PLANT_SPECS`); missing ones take defaults."""
-        v = checked_values(PLANT_TABLE, values)
-        vehicle = VehicleParams.from_values({s.name: v[s.name] for s in VEHICLE_SPECS})
-        return cls(vehicle=vehicle,
-                   planing_model=PLANT_TABLE["planing_model"].choice_name(v["planing_model"]),
-                   substeps=v["substeps"],
-                   initial=State(v["z0"], v["theta0"], v["w0"], v["q0"]))
-
-
-PLANT_INPUTS: list[SignalSpec] = [
-    SignalSpec("delta_f", "Fin deflection delta_f reaching the vehicle (Eq 15)", "rad", min=-math.pi / 2, max=math.pi / 2),
-    SignalSpec("delta_c", "Cavitator deflection delta_c reaching the vehicle (Eq 7)", "rad", min=-math.pi / 2, max=math.pi / 2),
-]
-PLANT_OUTPUTS: list[SignalSpec] = [
-    SignalSpec("z", "Depth z, positive down (Eq 1)", "m"),
-    SignalSpec("theta", "Pitch angle theta (Eq 1)", "rad"),
-    SignalSpec("w", "Body-z velocity w (Eq 2)", "m/s"),
-    SignalSpec("q", "Pitch rate q (Eq 2)", "rad/s"),
-    SignalSpec("alpha_c", "Cavitator angle of attack (Eq 7), from the state and the current input", "rad"),
-    SignalSpec("alpha_f", "Fin angle of attack (Eq 15), from the state and the current input", "rad"),
-    SignalSpec("F_plane", "Planing force on the body z axis (Eq 9, selected reading)", "N"),
-    SignalSpec("M_plane", "Planing moment about the cavitator (Eq 9, selected reading)", "N.m"),
-    SignalSpec("planing_contact", "True while the tail touches the cavity wall (Eqs 10, 13)", kind=bool, start=False),
-]
-
-
-def plant_output_values(x: tuple, delta_f: float, delta_c: float, config: PlantConfig) -> tuple:
-    """The plant's outputs in the order of :data:`PLANT_OUTPUTS`."""
-    return tuple(x) + tuple(plant_outputs(x, delta_f, delta_c, config.vehicle, config.planing_model))

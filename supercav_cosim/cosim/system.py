@@ -1,0 +1,53 @@
+"""A co-simulation system as data: components (FMU instances with parameter values) and connections.
+
+This is what an SSP's SystemStructure.ssd holds, and what :func:`~.master.run_system` runs.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+
+class CosimError(RuntimeError):
+    """A co-simulation that could not be set up or run (bad wiring, an FMU that failed)."""
+
+
+@dataclass(frozen=True)
+class Component:
+    """One FMU instance of the system: its instance name, the FMU file, and parameter values by variable name."""
+
+    name: str
+    fmu: Path
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Connection:
+    """``source.output -> target.input``."""
+
+    source: str
+    output: str
+    target: str
+    input: str
+
+    @classmethod
+    def parse(cls, text: str) -> "Connection":
+        """From ``"plant.z -> controller.z"``."""
+        try:
+            left, right = (s.strip() for s in text.split("->"))
+            (s, o), (t, i) = left.split(".", 1), right.split(".", 1)
+        except ValueError:
+            raise CosimError(f"connection {text!r}: expected 'source.output -> target.input'") from None
+        return cls(s, o, t, i)
+
+    def __str__(self) -> str:
+        return f"{self.source}.{self.output} -> {self.target}.{self.input}"
+
+
+@dataclass(frozen=True)
+class System:
+    """Components in stepping order (for Gauss-Seidel) and the connections between them."""
+
+    components: Sequence[Component]
+    connections: Sequence[Connection]

@@ -1,0 +1,206 @@
+"""Build one FMU from a pythonfmu slave that names a block of ``model/``.
+
+An FMU is built by pythonfmu from its slave and then completed:
+
+* the code that runs inside the FMU is ``model/`` copied whole, plus the slave base ``fmi/slave.py``, in
+  ``resources/`` under a package name that carries the model and a hash of the sources
+  (``_supercav_<model>_<hash>``); the slave module gets the same suffix, and its ``supercav_cosim`` imports
+  are renamed to that package (the only rewriting: the vendored modules import each other relatively).  So
+  two FMUs, FMUs of different builds, and a host that has ``supercav_cosim`` imported itself never share
+  module objects (a package shared by name would keep the search path of the first FMU loaded, which a host
+  may already have deleted);
+* ``binaries/linux64/<id>.so`` is the native shim (``native/fmu_shim.c``) that makes libpython available to any
+  host and forwards to pythonfmu's export library, which sits beside it as ``<id>-pythonfmu.so``;
+  ``resources/python.cfg`` names the interpreter the shim loads;
+* modelDescription.xml is completed from the block's declarations (:mod:`.model_description`).
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import re
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Iterable
+
+from .. import __version__
+from .model_description import complete_model_description
+
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
+MODEL_DIR = PACKAGE_DIR / "model"
+SHIM_SOURCE = Path(__file__).resolve().parent / "native" / "fmu_shim.c"
+#: what runs inside an FMU besides model/: the package markers and the slave base
+RUNTIME_FILES = ["__init__.py", "fmi/__init__.py", "fmi/slave.py"]
+#: the build's own code: a change to it changes what an FMU contains
+BUILD_FILES = [Path(__file__).resolve(), Path(__file__).resolve().parent / "model_description.py", SHIM_SOURCE]
+#: pythonfmu finds the slave class by this literal pattern in the slave module's source
+SLAVE_CLASS = re.compile(r"^class (\w+)\(\s*Fmi2Slave\s*\)\s*:", re.MULTILINE)
+#: an import line of the project's package, renamed to the vendored package
+PROJECT_IMPORT = re.compile(r"^(\s*(?:from|import)\s+)supercav_cosim\b", re.MULTILINE)
+
+
+class BuildError(RuntimeError):
+    """An FMU that could not be built (no compiler, a slave without a slave class, a failed compile)."""
+
+
+def vendored_files() -> list[tuple[Path, str]]:
+    """(source file, path inside the vendored package) of everything an FMU carries: ``model/`` whole and
+    :data:`RUNTIME_FILES`."""
+    files = [(p, f"model/{p.name}") for p in sorted(MODEL_DIR.glob("*.py"))]
+    return files + [(PACKAGE_DIR / rel, rel) for rel in RUNTIME_FILES]
+
+
+def source_hash(slaves: Iterable[Path]) -> str:
+    """Hash of everything that goes into the FMUs of ``slaves``: the vendored code, the slaves, the build."""
+    h = hashlib.sha256()
+    for p in [src for src, _ in vendored_files()] + sorted(Path(s) for s in slaves) + BUILD_FILES:
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:10]
+
+
+def vendored_package(model: str, digest: str) -> str:
+    """Name of the vendored package inside the FMU ``model``."""
+    return f"_supercav_{model}_{digest}"
+
+
+def slave_model(slave: Path) -> str:
+    """The model identifier of a slave module: the name of its ``class X(Fmi2Slave):``."""
+    found = SLAVE_CLASS.search(Path(slave).read_text(encoding="utf-8"))
+    if not found:
+        raise BuildError(f"{slave}: no 'class X(Fmi2Slave):' (pythonfmu finds the slave class by that pattern)")
+    return found.group(1)
+
+
+def fmu_is_current(path: Path, model: str, digest: str) -> bool:
+    """True when ``path`` is an FMU of ``model`` built from the sources whose hash is ``digest``."""
+    marker = f"resources/{vendored_package(model, digest)}/"
+    try:
+        with zipfile.ZipFile(path) as z:
+            return any(n.startswith(marker) for n in z.namelist())
+    except (FileNotFoundError, zipfile.BadZipFile):
+        return False
+
+
+# ---------------------------------------------------------------------------------------------
+# Native shim and interpreter configuration
+# ---------------------------------------------------------------------------------------------
+def _fmi_headers() -> Path:
+    import fmpy
+    return Path(fmpy.__file__).parent / "c-code"
+
+
+def compile_shim(dest: Path, real_library: str) -> None:
+    """Compile the loader shim against this interpreter's headers (gcc); raises :class:`BuildError`."""
+    include = sysconfig.get_paths()["include"]
+    cmd = ["gcc", "-shared", "-fPIC", "-O2", "-Wall", f'-DSHIM_REAL_LIBRARY="{real_library}"',
+           f"-I{_fmi_headers()}", f"-I{include}", str(SHIM_SOURCE), "-o", str(dest), "-ldl", "-lpthread"]
+    try:
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+    except FileNotFoundError:
+        raise BuildError("gcc not found: it is needed to compile the FMUs' native loader") from None
+    except subprocess.CalledProcessError as e:
+        raise BuildError(f"compiling {SHIM_SOURCE} failed: {' '.join(e.stderr.split())}") from None
+
+
+def python_runtime_config() -> str:
+    """resources/python.cfg: the libpython and home of the interpreter building the FMU."""
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
+    lib = Path(libdir) / soname
+    if not lib.is_file():
+        multiarch = sysconfig.get_config_var("MULTIARCH") or ""
+        alt = Path(libdir) / multiarch / soname
+        lib = alt if alt.is_file() else Path(soname)
+    return (f"# The Python interpreter this FMU's binary loads in a host without Python (Python "
+            f"{sys.version_info.major}.{sys.version_info.minor}).\n"
+            f"# Override with SUPERCAV_FMU_LIBPYTHON / SUPERCAV_FMU_PYTHONHOME.\n"
+            f"libpython={lib}\nhome={sys.base_prefix}\n")
+
+
+# ---------------------------------------------------------------------------------------------
+# Build
+# ---------------------------------------------------------------------------------------------
+def _import_module(path: Path, name: str):
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None) -> Path:
+    """Build one FMU from a slave module written like those in ``fmu_src/``.
+
+    Parameters
+    ----------
+    slave : str or Path
+        The slave module: it imports ``supercav_cosim`` and declares ``class Model(Fmi2Slave):`` with a
+        ``block``; the model identifier is the class name.
+    out : str or Path
+        The folder the FMU is written to, as ``<Model>.fmu`` (created if missing).  The FMU is written beside
+        it and renamed into place, so a failed build leaves the previous FMU or none.
+    digest : str, optional
+        The source hash to build under (:func:`source_hash`); by default that of this slave alone.
+
+    Returns
+    -------
+    Path
+        The FMU.
+
+    Raises
+    ------
+    BuildError
+        The slave has no slave class, or the native shim could not be compiled.
+    """
+    from pythonfmu import FmuBuilder
+
+    slave = Path(slave).resolve()
+    model = slave_model(slave)
+    digest = digest or source_hash([slave])
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    export_lib = Path(sys.modules["pythonfmu"].__file__).parent / "resources/binaries/linux64/libpythonfmu-export.so"
+    package = vendored_package(model, digest)
+    module = f"{slave.stem}_{digest}"
+    block = getattr(_import_module(slave, f"_supercav_build_{module}"), model).block
+    with tempfile.TemporaryDirectory(prefix="supercav_build_") as tmp:
+        tmp = Path(tmp)
+        pkg = tmp / "src" / package  # beside the slave script: pythonfmu imports it from there
+        for src, rel in vendored_files():
+            (pkg / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, pkg / rel)
+        shim = tmp / "shim.so"
+        compile_shim(shim, f"{model}-pythonfmu.so")
+        script = pkg.parent / f"{module}.py"
+        script.write_text(PROJECT_IMPORT.sub(rf"\g<1>{package}", slave.read_text(encoding="utf-8")), encoding="utf-8")
+        try:
+            raw = Path(FmuBuilder.build_FMU(script, dest=tmp / "raw", project_files=[pkg]))
+        finally:
+            # forget what pythonfmu imported, so an FMU loaded into this process imports its own resources
+            while str(pkg.parent) in sys.path:
+                sys.path.remove(str(pkg.parent))
+            for name in [n for n in sys.modules if n in (package, module) or n.startswith(package + ".")]:
+                del sys.modules[name]
+        final = out / f"{model}.fmu"
+        partial = out / f".{model}.fmu.tmp"
+        tool = f"supercav-cosim {__version__} (PythonFMU 0.7.0)"
+        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
+            for item in zin.infolist():
+                name = item.filename
+                if name.startswith("binaries/") or "__pycache__" in name:
+                    continue  # binaries replaced below: shim + export library, linux64 only
+                data = zin.read(name)
+                if name == "modelDescription.xml":
+                    data = complete_model_description(data, block, tool)
+                zout.writestr(name, data)
+            zout.write(shim, f"binaries/linux64/{model}.so")
+            zout.write(export_lib, f"binaries/linux64/{model}-pythonfmu.so")
+            zout.writestr("resources/python.cfg", python_runtime_config())
+        os.replace(partial, final)
+    return final

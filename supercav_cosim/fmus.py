@@ -1,0 +1,53 @@
+"""The project's three FMUs: built from the slaves in ``fmu_src/``, and whether a folder holds current ones."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .fmi.build import build_fmu, fmu_is_current, slave_model, source_hash
+from .project import BUILD_DIR, FMU_SRC
+
+
+def slaves() -> list[Path]:
+    """The slave modules in ``fmu_src/``, one per FMU."""
+    return sorted(FMU_SRC.glob("*.py"))
+
+
+def fmu_paths(out: str | Path) -> dict[str, Path]:
+    """Model identifier -> FMU path in ``out``."""
+    return {slave_model(s): Path(out) / f"{slave_model(s)}.fmu" for s in slaves()}
+
+
+def fmus_are_current(out: str | Path) -> bool:
+    """True when every FMU in ``out`` exists and was built from the current sources."""
+    digest = source_hash(slaves())
+    return all(fmu_is_current(path, model, digest) for model, path in fmu_paths(out).items())
+
+
+def build_fmus(out: str | Path = BUILD_DIR, quiet: bool = True) -> dict[str, Path]:
+    """Build the three FMUs into ``out``.
+
+    Parameters
+    ----------
+    out : str or Path
+        The output folder (default ``build/``).
+    quiet : bool
+        Print nothing; otherwise one line per FMU built.
+
+    Returns
+    -------
+    dict
+        Model identifier -> FMU path.
+
+    Raises
+    ------
+    supercav_cosim.fmi.build.BuildError
+        An FMU could not be built (no gcc, a compile error).
+    """
+    digest = source_hash(slaves())
+    built = {}
+    for slave in slaves():
+        path = build_fmu(slave, out, digest)
+        built[path.stem] = path
+        if not quiet:
+            print(f"built {path}")
+    return built

@@ -1,0 +1,343 @@
+"""The three blocks of the loop (plant, controller, actuator/fault block) behind one interface.
+
+A block is what an FMU, the monolithic engine and the scenario loader all see:
+
+* declarations: ``PARAMETERS`` (:class:`~.specs.ParameterSpec`, from :mod:`.parameters`), ``INPUTS`` and
+  ``OUTPUTS`` (:class:`~.specs.SignalSpec`), ``SAMPLED`` and ``FEEDTHROUGH``;
+* ``Block.configure(values)``: the frozen configuration from flat parameter values (FMU names), every value
+  checked, missing ones at their declared defaults; :class:`~.specs.ParameterError` names a bad one;
+* an instance ``Block(config, start_time)`` holds the block's memory (the plant's state, the adaptive
+  estimate, the actuator positions), starting from the configured initial values;
+* ``outputs(inputs, t)``: the outputs at time t from the memory and the inputs (in ``INPUTS`` order), in
+  ``OUTPUTS`` order; it changes nothing;
+* ``advance(inputs, t, h)``: the memory from t to t + h with the inputs held over the step (zero-order
+  hold).  A *sampled* block (``SAMPLED``) takes its sample at t there: its outputs over [t, t + h) are
+  ``outputs(inputs, t)``.  A continuous block's outputs after the step are ``outputs(inputs, t + h)``;
+* ``state()`` / ``restore(state)``: the memory as JSON-able data and back.
+
+The sampled blocks remember the last sample they computed, so ``outputs`` followed by ``advance`` with the
+same inputs and time evaluates the control law (or the fault model) once; the result is the same as
+evaluating it twice.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Mapping, Sequence
+
+from .control import (ControlGains, ControlSample, adaptive_ftc_control, adaptive_gain, advance_adaptation,
+                      backstepping_control)
+from .faults import ActuatorFaults, ActuatorState, actuator_output
+from .nominal import NominalModel
+from .parameters import (ACTUATOR_SPECS, ACTUATORS, GAIN_SPECS, NOMINAL_OPTION_SPECS, PLANT_OPTION_SPECS,
+                         REFERENCE_SPECS, VEHICLE_SPECS)
+from .plant import State, plant_outputs, rk4_step
+from .reference import ReferenceConfig, RefSample, external_sample, reference_sample
+from .specs import ParameterSpec, SignalSpec, checked_values, prefixed, spec_table, unprefixed
+from .vehicle import VehicleParams
+
+
+class Block:
+    """Base of the three blocks (see the module docstring for the interface)."""
+
+    PARAMETERS: ClassVar[list[ParameterSpec]] = []
+    INPUTS: ClassVar[list[SignalSpec]] = []
+    OUTPUTS: ClassVar[list[SignalSpec]] = []
+    #: a sampled (zero-order-hold) block computes its outputs at the start of a step and holds them
+    SAMPLED: ClassVar[bool] = False
+    #: outputs that depend directly on inputs: output name -> input names
+    FEEDTHROUGH: ClassVar[dict[str, list[str]]] = {}
+
+    def __init__(self, config: Any, start_time: float = 0.0):
+        self.config = config
+        self.start_time = start_time
+        self.reset()
+
+    @classmethod
+    def table(cls) -> dict[str, ParameterSpec]:
+        """The parameters by name."""
+        return spec_table(cls.PARAMETERS)
+
+    @classmethod
+    def configure(cls, values: Mapping[str, Any]) -> Any:
+        """The block's configuration from flat parameter values (raises ParameterError)."""
+        raise NotImplementedError
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any], start_time: float = 0.0) -> "Block":
+        """A block configured from flat parameter values, at its initial memory."""
+        return cls(cls.configure(values), start_time)
+
+    def reset(self) -> None:
+        """Back to the configured initial memory."""
+        raise NotImplementedError
+
+    def outputs(self, inputs: Sequence[float], t: float) -> tuple:
+        raise NotImplementedError
+
+    def advance(self, inputs: Sequence[float], t: float, h: float) -> None:
+        raise NotImplementedError
+
+    def state(self) -> dict:
+        raise NotImplementedError
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        raise NotImplementedError
+
+
+# ---------------------------------------------------------------------------------------------
+# Plant: the full nonlinear model (1)-(15)
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PlantConfig:
+    """Everything the plant block is parameterised by."""
+
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    planing_model: str = "paper"
+    substeps: int = 1
+    initial: State = State(0.0, 0.0, 0.0, 0.0)
+
+
+class PlantBlock(Block):
+    """The vehicle: inputs delta_f, delta_c (held over each step); outputs the state and diagnostics.
+
+    Continuous: the outputs at t are those of the state at t and the current input (alpha_c and alpha_f
+    depend on the input: direct feedthrough).  ``advance`` integrates (1)-(15) with RK4.
+    """
+
+    PARAMETERS = VEHICLE_SPECS + PLANT_OPTION_SPECS
+    INPUTS = [
+        SignalSpec("delta_f", "Fin deflection delta_f reaching the vehicle (Eq 15)", "rad", min=-math.pi / 2,
+                   max=math.pi / 2),
+        SignalSpec("delta_c", "Cavitator deflection delta_c reaching the vehicle (Eq 7)", "rad", min=-math.pi / 2,
+                   max=math.pi / 2),
+    ]
+    OUTPUTS = [
+        SignalSpec("z", "Depth z, positive down (Eq 1)", "m"),
+        SignalSpec("theta", "Pitch angle theta (Eq 1)", "rad"),
+        SignalSpec("w", "Body-z velocity w (Eq 2)", "m/s"),
+        SignalSpec("q", "Pitch rate q (Eq 2)", "rad/s"),
+        SignalSpec("alpha_c", "Cavitator angle of attack (Eq 7), from the state and the current input", "rad"),
+        SignalSpec("alpha_f", "Fin angle of attack (Eq 15), from the state and the current input", "rad"),
+        SignalSpec("F_plane", "Planing force on the body z axis (Eq 9, selected reading)", "N"),
+        SignalSpec("M_plane", "Planing moment about the cavitator (Eq 9, selected reading)", "N.m"),
+        SignalSpec("planing_contact", "True while the tail touches the cavity wall (Eqs 10, 13)", kind=bool,
+                   start=False),
+    ]
+    FEEDTHROUGH = {"alpha_c": ["delta_c"], "alpha_f": ["delta_f"]}
+
+    @classmethod
+    def configure(cls, values: Mapping[str, Any]) -> PlantConfig:
+        table = cls.table()
+        v = checked_values(table, values)
+        vehicle = VehicleParams.from_values({s.name: v[s.name] for s in VEHICLE_SPECS})
+        return PlantConfig(vehicle=vehicle, planing_model=table["planing_model"].choice_name(v["planing_model"]),
+                           substeps=v["substeps"], initial=State(v["z0"], v["theta0"], v["w0"], v["q0"]))
+
+    def reset(self) -> None:
+        self.x = self.config.initial
+
+    def outputs(self, inputs: Sequence[float], t: float) -> tuple:
+        c = self.config
+        return self.x + plant_outputs(self.x, inputs[0], inputs[1], c.vehicle, c.planing_model)
+
+    def advance(self, inputs: Sequence[float], t: float, h: float) -> None:
+        c = self.config
+        self.x = rk4_step(self.x, inputs[0], inputs[1], h, c.substeps, c.vehicle, c.planing_model)
+
+    def state(self) -> dict:
+        return {"x": list(self.x)}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        self.x = State(*(float(v) for v in state["x"]))
+
+
+# ---------------------------------------------------------------------------------------------
+# Controller: (23) + (31) + (32), or (23) + (25)
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Everything the controller block is parameterised by."""
+
+    law: str = "ftc"
+    gains: ControlGains = field(default_factory=ControlGains)
+    model: NominalModel = field(default_factory=NominalModel)
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+
+    def reference_at(self, t: float) -> RefSample:
+        """The built-in reference at t (the nominal V sets the pitch reference of depth profiles)."""
+        return reference_sample(self.reference, t, self.model.vehicle.V)
+
+    def sample(self, x: Sequence[float], ref: RefSample, rho_hat: tuple[float, float]) -> ControlSample:
+        """The selected law at state x, reference ref and current rho_hat."""
+        if self.law == "ftc":
+            return adaptive_ftc_control(x, ref, self.model, self.gains, rho_hat)
+        return backstepping_control(x, ref, self.model, self.gains)
+
+    def advance(self, rho_hat: tuple[float, float], sample: ControlSample, t: float, h: float,
+                t_start: float = 0.0) -> tuple[float, float]:
+        """rho_hat at t + h; the conventional law has no adaptation, so rho_hat stays as it is."""
+        if self.law == "ftc":
+            return advance_adaptation(rho_hat, sample.e2, t, h, self.gains, t_start)
+        return rho_hat
+
+
+_EXTERNAL = "(reference.kind = external)"
+
+
+class ControllerBlock(Block):
+    """Sampled controller: at the start of each step it reads the states and the reference, computes u and
+    holds it over the step (zero-order hold); rho_hat of (32) is integrated over the step."""
+
+    PARAMETERS = (GAIN_SPECS
+                  + prefixed("nominal", VEHICLE_SPECS + NOMINAL_OPTION_SPECS, what="Nominal model: ")
+                  + prefixed("reference", REFERENCE_SPECS, what="Reference: "))
+    INPUTS = [
+        SignalSpec("z", "Measured depth z", "m"),
+        SignalSpec("theta", "Measured pitch angle theta", "rad"),
+        SignalSpec("w", "Measured body-z velocity w", "m/s"),
+        SignalSpec("q", "Measured pitch rate q", "rad/s"),
+        SignalSpec("z_ref", f"External reference z_d {_EXTERNAL}", "m"),
+        SignalSpec("theta_ref", f"External reference theta_d {_EXTERNAL}", "rad"),
+        SignalSpec("w_ref", f"External reference w_d {_EXTERNAL}", "m/s"),
+        SignalSpec("q_ref", f"External reference q_d {_EXTERNAL}", "rad/s"),
+        SignalSpec("z_ref_dot", f"External reference dz_d/dt {_EXTERNAL}", "m/s"),
+        SignalSpec("theta_ref_dot", f"External reference dtheta_d/dt {_EXTERNAL}", "rad/s"),
+        SignalSpec("z_ref_ddot", f"External reference d2z_d/dt2 {_EXTERNAL}", "m/s2"),
+        SignalSpec("theta_ref_ddot", f"External reference d2theta_d/dt2 {_EXTERNAL}", "rad/s2"),
+        SignalSpec("w_ref_dot", f"External reference dw_d/dt {_EXTERNAL}", "m/s2"),
+        SignalSpec("q_ref_dot", f"External reference dq_d/dt {_EXTERNAL}", "rad/s2"),
+    ]
+    OUTPUTS = [
+        SignalSpec("delta_f_cmd", "Commanded fin deflection u_1 (Eq 25 or 31), held over the step", "rad"),
+        SignalSpec("delta_c_cmd", "Commanded cavitator deflection u_2 (Eq 25 or 31), held over the step", "rad"),
+        SignalSpec("rho_hat_1", "Estimated uncertainty bound rho_hat_1 at the sample (Eq 32)", "m/s2"),
+        SignalSpec("rho_hat_2", "Estimated uncertainty bound rho_hat_2 at the sample (Eq 32)", "rad/s2"),
+        SignalSpec("epsilon", "Adaptive gain epsilon(t) at the sample (Eq 32)", "1/s"),
+        SignalSpec("e1_1", "Virtual tracking error e1 = z - z_d (Eq 21)", "m"),
+        SignalSpec("e1_2", "Virtual tracking error e1 = theta - theta_d (Eq 21)", "rad"),
+        SignalSpec("e2_1", "Virtual tracking error e2 = w - w_d - xi_1 (Eq 21)", "m/s"),
+        SignalSpec("e2_2", "Virtual tracking error e2 = q - q_d - xi_2 (Eq 21)", "rad/s"),
+        SignalSpec("z_d", "Depth reference in use at the sample", "m"),
+        SignalSpec("theta_d", "Pitch reference in use at the sample", "rad"),
+        SignalSpec("w_d", "Body-z velocity reference in use at the sample", "m/s"),
+        SignalSpec("q_d", "Pitch-rate reference in use at the sample", "rad/s"),
+    ]
+    SAMPLED = True
+
+    @classmethod
+    def configure(cls, values: Mapping[str, Any]) -> ControllerConfig:
+        table = cls.table()
+        v = checked_values(table, values)
+        nominal = unprefixed("nominal", v)
+        planing = table["nominal.planing_model"].choice_name(nominal.pop("planing_model"))
+        return ControllerConfig(law=table["law"].choice_name(v["law"]), gains=ControlGains.from_values(v),
+                                model=NominalModel(VehicleParams.from_values(nominal), planing),
+                                reference=ReferenceConfig.from_values(unprefixed("reference", v)))
+
+    def reset(self) -> None:
+        self.rho_hat = self.config.gains.rho_hat0
+        self._last: tuple | None = None
+
+    def _sample(self, inputs: Sequence[float], t: float) -> tuple[ControlSample, RefSample]:
+        key = (t, tuple(inputs))
+        if self._last is None or self._last[0] != key:
+            cfg = self.config
+            ref = external_sample(*inputs[4:14]) if cfg.reference.kind == "external" else cfg.reference_at(t)
+            self._last = (key, cfg.sample(inputs[:4], ref, self.rho_hat), ref)
+        return self._last[1], self._last[2]
+
+    def outputs(self, inputs: Sequence[float], t: float) -> tuple:
+        sample, ref = self._sample(inputs, t)
+        epsilon = adaptive_gain(t, self.config.gains, self.start_time)
+        return sample.u + self.rho_hat + (epsilon,) + sample.e1 + sample.e2 + ref.x1d + ref.x2d
+
+    def advance(self, inputs: Sequence[float], t: float, h: float) -> None:
+        sample, _ = self._sample(inputs, t)
+        self.rho_hat = self.config.advance(self.rho_hat, sample, t, h, self.start_time)
+        self._last = None
+
+    def state(self) -> dict:
+        return {"rho_hat": list(self.rho_hat)}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        self.rho_hat = tuple(float(v) for v in state["rho_hat"])
+        self._last = None
+
+
+# ---------------------------------------------------------------------------------------------
+# Actuator block: saturation and faults (18), (41), (42)
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FaultConfig:
+    """The actuator block: the faults of the fin and of the cavitator."""
+
+    fin: ActuatorFaults = field(default_factory=ActuatorFaults)
+    cavitator: ActuatorFaults = field(default_factory=ActuatorFaults)
+
+    def event_times(self) -> list[float]:
+        """Onset and end times of every enabled fault: the master puts a communication point on each."""
+        times = []
+        for f in (self.fin, self.cavitator):
+            for w in f.windows():
+                if w.enabled:
+                    times += [w.onset] + ([w.end] if w.end < math.inf else [])
+        return sorted(set(times))
+
+    def output(self, u: Sequence[float], t: float, states: tuple[ActuatorState, ActuatorState]):
+        """((fin sample, cavitator sample), new states) for u = (delta_f_cmd, delta_c_cmd) sampled at t."""
+        fin, sf = actuator_output(u[0], t, self.fin, states[0])
+        cav, sc = actuator_output(u[1], t, self.cavitator, states[1])
+        return (fin, cav), (sf, sc)
+
+
+class FaultBlock(Block):
+    """Sampled actuator block: at the start of each step it applies saturation, rate limit, stuck,
+    multiplicative and additive faults to the command and holds the result over the step."""
+
+    PARAMETERS = (prefixed("fin", ACTUATOR_SPECS, what="Fin: ")
+                  + prefixed("cavitator", ACTUATOR_SPECS, what="Cavitator: "))
+    INPUTS = [
+        SignalSpec("delta_f_cmd", "Commanded fin deflection", "rad"),
+        SignalSpec("delta_c_cmd", "Commanded cavitator deflection", "rad"),
+    ]
+    OUTPUTS = [
+        SignalSpec("delta_f", "Fin deflection tau_1 reaching the vehicle (Eq 18), held over the step", "rad"),
+        SignalSpec("delta_c", "Cavitator deflection tau_2 reaching the vehicle (Eq 18), held over the step", "rad"),
+        SignalSpec("g_f", "Fin effectiveness Gamma_g,1 at the sample (Eqs 18, 41)", "1", start=1.0),
+        SignalSpec("g_c", "Cavitator effectiveness Gamma_g,2 at the sample (Eqs 18, 41)", "1", start=1.0),
+        SignalSpec("d_f", "Fin additive fault Gamma_d,1 at the sample (Eqs 18, 42)", "rad"),
+        SignalSpec("d_c", "Cavitator additive fault Gamma_d,2 at the sample (Eqs 18, 42)", "rad"),
+    ]
+    SAMPLED = True
+
+    @classmethod
+    def configure(cls, values: Mapping[str, Any]) -> FaultConfig:
+        v = checked_values(cls.table(), values)
+        return FaultConfig(*(ActuatorFaults.from_values(a, unprefixed(a, v)) for a in ACTUATORS))
+
+    def reset(self) -> None:
+        self.memory = (ActuatorState(), ActuatorState())
+        self._last: tuple | None = None
+
+    def _sample(self, inputs: Sequence[float], t: float):
+        key = (t, tuple(inputs))
+        if self._last is None or self._last[0] != key:
+            self._last = (key, *self.config.output(inputs, t, self.memory))
+        return self._last[1], self._last[2]
+
+    def outputs(self, inputs: Sequence[float], t: float) -> tuple:
+        (fin, cav), _ = self._sample(inputs, t)
+        return (fin.tau, cav.tau, fin.g, cav.g, fin.d, cav.d)
+
+    def advance(self, inputs: Sequence[float], t: float, h: float) -> None:
+        _, self.memory = self._sample(inputs, t)
+        self._last = None
+
+    def state(self) -> dict:
+        return {"memory": [list(m) for m in self.memory]}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        self.memory = tuple(ActuatorState(*m) for m in state["memory"])
+        self._last = None
+

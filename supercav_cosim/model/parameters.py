@@ -1,0 +1,165 @@
+"""Every parameter of every block, declared once: name, kind, default, description, unit and bounds.
+
+This module is the single source of truth for parameter names and defaults.  The equations' dataclasses
+(:class:`~.vehicle.VehicleParams`, :class:`~.control.ControlGains`, :class:`~.reference.ReferenceConfig`,
+:class:`~.faults.ActuatorFaults`) take their field defaults from here through :func:`default`; the blocks
+(:mod:`.blocks`) assemble these lists, with prefixes, into the FMUs' parameter lists; the scenario loader
+validates TOML values against them.  Enumerations are FMI Integers (many importers handle no Enumeration
+type), with their names in the description.  The readings behind the values are in ``docs/MODEL.md``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import field
+from typing import Any
+
+from .specs import ParameterSpec, prefixed, spec_table
+
+#: Readings of the planing force (docs/MODEL.md): as printed, Dzielski-Kurdila restoring, or none.
+PLANING_MODELS = {"paper": 0, "restoring": 1, "off": 2}
+#: Control laws of the controller block: the adaptive FTC (23)+(31)+(32), conventional backstepping (23)+(25).
+LAWS = {"ftc": 0, "backstepping": 1}
+#: Sources of the controller's reference (docs/MODEL.md, "References").
+REFERENCE_KINDS = {"external": 0, "setpoint": 1, "step": 2, "ramp": 3, "sine": 4}
+#: The two actuators of the actuator block, in the order of its inputs and outputs.
+ACTUATORS = ("fin", "cavitator")
+
+
+def _planing_spec(description: str) -> ParameterSpec:
+    return ParameterSpec("planing_model", int, PLANING_MODELS["paper"], description, min=0, max=2,
+                         choices=PLANING_MODELS)
+
+
+# ---- Table 1 of the paper, plus rho (docs/MODEL.md) ----------------------------------------------
+VEHICLE_SPECS: list[ParameterSpec] = [
+    ParameterSpec("g", float, 9.81, "Gravitational acceleration (Table 1)", "m/s2", min=0.0),
+    ParameterSpec("m", float, 2.0, "Density ratio rho_b/rho of vehicle to water (Table 1)", "1",
+                  min=0.0, min_exclusive=True),
+    ParameterSpec("R_n", float, 0.0191, "Cavitator radius (Table 1)", "m", min=0.0, min_exclusive=True),
+    ParameterSpec("R", float, 0.0508, "Vehicle radius of the cylindrical body (Table 1)", "m",
+                  min=0.0, min_exclusive=True),
+    ParameterSpec("L", float, 1.8, "Vehicle length (Table 1)", "m", min=0.0, min_exclusive=True),
+    ParameterSpec("C_x0", float, 0.82, "Cavitator drag coefficient at zero angle of attack (Table 1)", "1",
+                  min=0.0, min_exclusive=True),
+    ParameterSpec("n", float, 0.5, "Effectiveness of the fins relative to the cavitator (Table 1)", "1",
+                  min=0.0),
+    ParameterSpec("V", float, 75.0, "Forward speed, constant (Table 1)", "m/s", min=0.0, min_exclusive=True),
+    ParameterSpec("sigma", float, 0.03, "Cavitation number (Table 1)", "1", min=0.0, min_exclusive=True),
+    ParameterSpec("rho", float, 1000.0, "Water density (not in the paper; docs/MODEL.md)", "kg/m3",
+                  min=0.0, min_exclusive=True),
+]
+
+# ---- the plant's own options and initial state ---------------------------------------------------
+PLANT_OPTION_SPECS: list[ParameterSpec] = [
+    _planing_spec("Planing force reading: 0 = paper (Eq 9 as printed), 1 = restoring (Dzielski-Kurdila), 2 = off"),
+    ParameterSpec("substeps", int, 1, "RK4 sub-steps per communication step", min=1, max=100000),
+    ParameterSpec("z0", float, 0.0, "Initial depth z (positive down)", "m"),
+    ParameterSpec("theta0", float, 0.0, "Initial pitch angle theta", "rad", min=-math.pi / 2, max=math.pi / 2),
+    ParameterSpec("w0", float, 0.0, "Initial body-z velocity w", "m/s"),
+    ParameterSpec("q0", float, 0.0, "Initial pitch rate q", "rad/s"),
+]
+
+# ---- the controller: law, gains and initial adaptive values of Section 4 ---------------------------
+GAIN_SPECS: list[ParameterSpec] = [
+    ParameterSpec("law", int, LAWS["ftc"], "Control law: 0 = adaptive FTC (23)+(31)+(32), 1 = conventional "
+                  "backstepping (23)+(25)", min=0, max=1, choices=LAWS),
+    ParameterSpec("kappa1_1", float, 20.0, "Virtual-control gain kappa1, force channel (Eq 23)", "1/s",
+                  min=0.0, min_exclusive=True),
+    ParameterSpec("kappa1_2", float, 20.0, "Virtual-control gain kappa1, moment channel (Eq 23)", "1/s",
+                  min=0.0, min_exclusive=True),
+    ParameterSpec("kappa2_1", float, 4.0, "Feedback gain kappa2, force channel (Eqs 25, 31)", "1/s",
+                  min=0.0, min_exclusive=True),
+    ParameterSpec("kappa2_2", float, 4.0, "Feedback gain kappa2, moment channel (Eqs 25, 31)", "1/s",
+                  min=0.0, min_exclusive=True),
+    ParameterSpec("lambda", float, 2.0, "Adaptation gain lambda (Eq 32)", "1/s", min=0.0, min_exclusive=True),
+    ParameterSpec("gamma", float, 2.0, "Decay rate gamma of the adaptive gain epsilon (Eq 32)", "1/s", min=0.0),
+    ParameterSpec("epsilon0", float, 20.0, "Initial adaptive gain epsilon(0) (Eq 32)", "1/s",
+                  min=0.0, min_exclusive=True),
+    ParameterSpec("rho_hat0_1", float, 10.0, "Initial uncertainty-bound estimate rho_hat_1(0) (Eq 32)", "m/s2",
+                  min=0.0),
+    ParameterSpec("rho_hat0_2", float, 2.0, "Initial uncertainty-bound estimate rho_hat_2(0) (Eq 32)", "rad/s2",
+                  min=0.0),
+    ParameterSpec("boundary_layer", float, 0.0, "Boundary layer phi of sign(e2) in (31); 0 = the paper's "
+                  "sign function", "1", min=0.0),
+]
+#: the controller's nominal model (16)-(17) beyond Table 1
+NOMINAL_OPTION_SPECS: list[ParameterSpec] = [
+    _planing_spec("Planing force reading of the feed-forward F_p_bar: 0 = paper, 1 = restoring, 2 = off"),
+]
+
+# ---- the built-in reference generator --------------------------------------------------------------
+REFERENCE_SPECS: list[ParameterSpec] = [
+    ParameterSpec("kind", int, REFERENCE_KINDS["setpoint"],
+                  "Reference source: 0 = external (inputs), 1 = setpoint, 2 = step, 3 = ramp, 4 = sine",
+                  min=0, max=4, choices=REFERENCE_KINDS),
+    ParameterSpec("z", float, 0.0, "Set-point (or base) depth z_d", "m"),
+    ParameterSpec("theta", float, 0.0, "Set-point pitch theta_d (setpoint and step)", "rad",
+                  min=-math.pi / 2, max=math.pi / 2),
+    ParameterSpec("w", float, 0.0, "Set-point body-z velocity w_d", "m/s"),
+    ParameterSpec("q", float, 0.0, "Set-point pitch rate q_d (setpoint and step)", "rad/s"),
+    ParameterSpec("time", float, 0.0, "Time of the step, or start of the ramp", "s"),
+    ParameterSpec("z_final", float, 0.0, "Depth after the step", "m"),
+    ParameterSpec("rate", float, 0.0, "Depth rate of the ramp", "m/s"),
+    ParameterSpec("amplitude", float, 1.0, "Depth amplitude of the sine", "m"),
+    ParameterSpec("omega", float, 1.0, "Angular frequency of the sine", "rad/s", min=0.0),
+    ParameterSpec("phase", float, 0.0, "Phase of the sine", "rad"),
+]
+
+
+# ---- one actuator of the actuator block (Eqs 18, 41, 42 and the faults of docs/MODEL.md) -------------
+def _window_specs(what: str) -> list[ParameterSpec]:
+    return [
+        ParameterSpec("enabled", bool, False, f"Enable the {what}"),
+        ParameterSpec("onset", float, 0.0, f"Onset time of the {what}", "s"),
+        ParameterSpec("end", float, math.inf, f"End time of the {what} (inf = permanent)", "s", allow_inf=True),
+    ]
+
+
+def _oscillation_specs(what: str, unit: str, offset: float) -> list[ParameterSpec]:
+    return [
+        ParameterSpec("offset", float, offset, f"Constant part of the {what}", unit),
+        ParameterSpec("amplitude", float, 0.0, f"Amplitude of the periodic part of the {what}", unit),
+        ParameterSpec("omega", float, 0.0, f"Angular frequency of the periodic part of the {what}", "rad/s", min=0.0),
+        ParameterSpec("phase", float, 0.0, f"Phase of the periodic part of the {what}", "rad"),
+    ]
+
+
+#: a generic fault window (the defaults of :class:`~.faults.Window`)
+WINDOW_SPECS: list[ParameterSpec] = _window_specs("fault")
+#: a generic oscillation offset + amplitude f(omega t + phase) (the defaults of :class:`~.faults.Oscillation`)
+OSCILLATION_SPECS: list[ParameterSpec] = _oscillation_specs("fault", "1", 0.0)
+
+ACTUATOR_SPECS: list[ParameterSpec] = (
+    [ParameterSpec("u_max", float, math.inf, "Saturation limit |delta| <= u_max (Eq 18; inf = none)", "rad",
+                   min=0.0, min_exclusive=True, allow_inf=True)]
+    + prefixed("rate_limit", [
+        ParameterSpec("rate", float, math.inf, "Maximum deflection rate (inf = none)", "rad/s",
+                      min=0.0, min_exclusive=True, allow_inf=True),
+        ParameterSpec("onset", float, 0.0, "Onset time of the rate limit", "s"),
+        ParameterSpec("end", float, math.inf, "End time of the rate limit (inf = permanent)", "s", allow_inf=True),
+    ])
+    + prefixed("effectiveness", _window_specs("multiplicative fault g(t) = offset + amplitude cos(omega t + phase) "
+                                               "(Eqs 18, 41)")
+                + _oscillation_specs("effectiveness g", "1", 1.0))
+    + prefixed("bias", _window_specs("additive fault d(t) = offset + amplitude sin(omega t + phase) (Eqs 18, 42)")
+                + _oscillation_specs("additive fault d", "rad", 0.0))
+    + prefixed("stuck", _window_specs("stuck-actuator fault") + [
+        ParameterSpec("hold", bool, True, "Stuck at the position at onset (true) or at stuck.angle (false)"),
+        ParameterSpec("angle", float, 0.0, "Angle the actuator is stuck at when hold is false", "rad"),
+    ])
+)
+
+_TABLES = {id(specs): spec_table(specs) for specs in
+           (VEHICLE_SPECS, PLANT_OPTION_SPECS, GAIN_SPECS, NOMINAL_OPTION_SPECS, REFERENCE_SPECS, WINDOW_SPECS,
+            OSCILLATION_SPECS, ACTUATOR_SPECS)}
+
+
+def default(specs: list[ParameterSpec], name: str) -> Any:
+    """The declared default of parameter ``name`` in ``specs``; an enumeration's default is given by its name."""
+    spec = _TABLES[id(specs)][name]
+    return spec.choice_name(spec.default) if spec.choices is not None else spec.default
+
+
+def default_field(specs: list[ParameterSpec], name: str) -> Any:
+    """A dataclass field whose default is the declared default of ``name`` in ``specs``."""
+    return field(default=default(specs, name))
