@@ -15,9 +15,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from supercav_cosim.build import build_fmus, fmus_are_current  # noqa: E402
-from supercav_cosim.master import simulate_cosim  # noqa: E402
-from supercav_cosim.monolithic import simulate  # noqa: E402
+from supercav_cosim.fmus import build_fmus, fmus_are_current  # noqa: E402
+from supercav_cosim.loop import simulate  # noqa: E402
 from supercav_cosim.scenario import load_scenario  # noqa: E402
 
 
@@ -40,12 +39,12 @@ def main():
         build_fmus(fmu_dir)
     s = load_scenario(ROOT / "scenarios" / "paper_step_faults.toml")
     steps = round((s.stop - s.start) / s.step)
-    t_mono, mono = best_of(args.repeat, lambda: simulate(s, args.law))
+    t_mono, mono = best_of(args.repeat, lambda: simulate(s, args.law, "monolithic"))
     loops = []
 
     def cosim():
         stats = {}
-        out = simulate_cosim(s, args.law, fmu_dir=fmu_dir, stats=stats)
+        out = simulate(s, args.law, "cosim", fmu_dir=fmu_dir, stats=stats)
         loops.append(stats)
         return out
 

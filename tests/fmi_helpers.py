@@ -7,6 +7,8 @@ import tempfile
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
 
+from supercav_cosim.cosim.fmi2 import FMI2_ERROR
+
 
 class Instance:
     """One instance of an FMU; ``log`` collects (status, category, message) of every logger call."""
@@ -50,7 +52,7 @@ class Instance:
         self.fmu.exitInitializationMode()
 
     def errors(self):
-        return [m for s, c, m in self.log if s >= 3]
+        return [m for s, c, m in self.log if s >= FMI2_ERROR]
 
     def free(self):
         self.fmu.freeInstance()

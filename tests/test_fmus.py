@@ -15,6 +15,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from fmi_helpers import Instance
+from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
 from supercav_cosim.fmus import fmus_are_current
 from supercav_cosim.loop import simulate
 from supercav_cosim.model.plant import rk4_step
@@ -177,7 +178,7 @@ def test_plant_runs_in_a_c_host(fmus, c_host):
     got = _gets(r.stdout)
     for name, expected in zip(("z", "theta", "w", "q"), x):
         status, value = got[vr[name]]
-        assert status == 0 and math.isfinite(value) and value == pytest.approx(expected, rel=1e-12, abs=1e-14)
+        assert status == FMI2_OK and math.isfinite(value) and value == pytest.approx(expected, rel=1e-12, abs=1e-14)
 
 
 @pytest.mark.parametrize("model,inputs,outputs", [
@@ -217,7 +218,7 @@ def test_nan_input_is_fmi2_error_not_fatal(fmus):
     p.initialize()
     with pytest.raises(FMICallException) as e:
         p.set(delta_f=math.nan)
-    assert e.value.status == 3
+    assert e.value.status == FMI2_ERROR
     assert any("input delta_f = nan" in m for m in p.errors())
     p.fmu.doStep(0.0, 0.01)  # still usable
     assert all(math.isfinite(v) for v in p.get("z", "theta", "w", "q"))
@@ -235,7 +236,7 @@ def test_out_of_range_parameter_is_rejected_with_its_name(fmus, model, name, val
     inst.fmu.enterInitializationMode()
     with pytest.raises(FMICallException) as e:
         inst.set(**{name.replace(".", "__"): value})
-    assert e.value.status == 3
+    assert e.value.status == FMI2_ERROR
     assert any(f"parameter {name} = " in m for m in inst.errors())
     inst.fmu.exitInitializationMode()  # the bad value was not applied: defaults are valid
     inst.free()
@@ -248,11 +249,11 @@ def test_inconsistent_parameters_fail_initialisation_with_error(fmus):
     p.set(R=0.2)  # in range on its own, wider than the cavity R_c = 0.0902 m
     with pytest.raises(FMICallException) as e:
         p.fmu.exitInitializationMode()
-    assert e.value.status == 3
+    assert e.value.status == FMI2_ERROR
     assert any("parameter R = 0.2" in m and "cavity radius" in m for m in p.errors())
     with pytest.raises(FMICallException) as e:
         p.fmu.doStep(0.0, 0.01)
-    assert e.value.status == 3
+    assert e.value.status == FMI2_ERROR
     p.free()  # the host can free the instance afterwards
 
 
@@ -276,6 +277,87 @@ def test_logging_honours_set_debug_logging_and_categories(fmus):
     # errors are always reported, whatever the categories
     assert len(p.errors()) == 1 and p.log[-1][1] == "logStatusError"
     p.free()
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("t,h,expected", [
+    (0.5, 0.01, "expected currentCommunicationPoint = 0.01 but was 0.5"),
+    (0.0, 0.01, "expected currentCommunicationPoint = 0.01 but was 0.0"),
+    (0.01, 0.0, "communicationStepSize must be finite and > 0 but was 0.0"),
+    (0.01, -0.01, "communicationStepSize must be finite and > 0 but was -0.01"),
+    (0.01, math.nan, "communicationStepSize must be finite and > 0 but was nan"),
+])
+def test_do_step_at_another_time_or_with_a_bad_step_is_refused_with_both_numbers(fmus, model, t, h, expected):
+    """As the Modelica Reference-FMUs do: fmi2Error, a message with the numbers; the state is untouched, so
+    the right step still runs and gives what an uninterrupted run gives."""
+    inst, ref = Instance(fmus[model], "a"), Instance(fmus[model], "b")
+    for i in (inst, ref):
+        i.initialize()
+        i.fmu.doStep(0.0, 0.01)
+    with pytest.raises(FMICallException) as e:
+        inst.fmu.doStep(t, h)
+    assert e.value.status == FMI2_ERROR
+    assert any(expected in m for m in inst.errors()), inst.errors()
+    outs = [v.name for v in inst.md.modelVariables if v.causality == "output" and v.type == "Real"]
+    inst.fmu.doStep(0.01, 0.01)
+    ref.fmu.doStep(0.01, 0.01)
+    assert inst.get(*outs) == ref.get(*outs)
+    inst.free()
+    ref.free()
+
+
+def test_do_step_accepts_a_host_clock_a_few_ulps_off(fmus):
+    """A host that adds h each step (Ecos) or converts integer nanoseconds (libcosim) is a few ulps away from
+    the FMU's own t + h: that is the same communication point."""
+    p = Instance(fmus["SupercavitatingVehicle"])
+    p.initialize()
+    t = 0.0
+    for k in range(1000):
+        p.fmu.doStep(t, 0.001)
+        t = (k + 1) * 0.001  # differs from the accumulated sum by up to a few ulps
+    assert p.errors() == []
+    p.free()
+
+
+def test_vendored_code_is_model_copied_whole_plus_the_slave(fmus):
+    """Each FMU carries model/ byte for byte and the slave base; the slave module differs from fmu_src/ only by
+    the package name in its imports."""
+    from supercav_cosim.fmi.build import vendored_files
+    for model, path in fmus.items():
+        with zipfile.ZipFile(path) as z:
+            names = z.namelist()
+            package = next(n.split("/")[1] for n in names if n.startswith("resources/_supercav_"))
+            vendored = sorted(n[len(f"resources/{package}/"):] for n in names
+                              if n.startswith(f"resources/{package}/") and not n.endswith("/"))
+            assert vendored == sorted(rel for _, rel in vendored_files())
+            for src, rel in vendored_files():
+                assert z.read(f"resources/{package}/{rel}") == src.read_bytes(), rel
+            module = z.read("resources/slavemodule.txt").decode().strip()
+            slave_text = z.read(f"resources/{module}.py").decode()
+        original = next(p for p in (ROOT / "fmu_src").glob("*.py") if f"class {model}(" in p.read_text())
+        assert slave_text == original.read_text().replace("supercav_cosim.", f"{package}.")
+
+
+def test_many_instantiations_keep_the_slave_module_alive(fmus, tmp_path):
+    """pythonfmu's export library drops a reference to the slave module's globals on every fmi2Instantiate;
+    without the slave base's compensation (fmi/slave.py) the module's __dict__ is freed and the garbage
+    collector crashes the process within a few instantiations."""
+    script = tmp_path / "cycles.py"
+    script.write_text("\n".join([
+        "import gc, sys",
+        f"sys.path.insert(0, {str(ROOT / 'tests')!r})",
+        "from fmi_helpers import Instance",
+        f"for path in {[str(fmus[m]) for m in MODELS]!r}:",
+        "    for k in range(40):",
+        "        i = Instance(path)",
+        "        i.initialize()",
+        "        i.fmu.doStep(0.0, 0.001)",
+        "        i.free()",
+        "        gc.collect()",
+        "print('ok')",
+    ]))
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", (r.returncode, r.stdout[-500:], r.stderr[-2000:])
 
 
 def test_two_instances_in_one_process_are_independent(fmus):
@@ -312,6 +394,13 @@ def test_fmus_load_one_after_another_in_a_fresh_process(fmus):
     assert r.stdout.startswith("ok")
 
 
+def _child_error(stderr: str) -> str:
+    """The child's own error (its traceback) out of valgrind's report, else the report's end."""
+    lines = [l for l in stderr.splitlines() if not l.startswith("==")]
+    start = next((i for i, l in enumerate(lines) if l.startswith("Traceback")), None)
+    return "\n".join(lines[start:]) if start is not None else stderr[-3000:]
+
+
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
 def test_no_use_after_free_at_process_exit(fmus, tmp_path):
     """pythonfmu 0.7's export library resets its static interpreter state in a library destructor that runs
@@ -330,9 +419,11 @@ def test_no_use_after_free_at_process_exit(fmus, tmp_path):
         "    f.exitInitializationMode(); f.doStep(0.0, 1e-3); f.terminate(); f.freeInstance()",
         "print('done')",
     ]))
-    r = subprocess.run(["valgrind", "-q", "--num-callers=8", os.path.realpath(sys.executable), str(script)],
+    # sys.executable itself, not its realpath: in a virtual environment the realpath is the base interpreter,
+    # which has none of the venv's packages
+    r = subprocess.run(["valgrind", "-q", "--num-callers=8", sys.executable, str(script)],
                        capture_output=True, text=True, timeout=600, env={**os.environ, "PYTHONMALLOC": "malloc"})
-    assert "done" in r.stdout, r.stderr[-2000:]
+    assert "done" in r.stdout, _child_error(r.stderr)
     assert "finalizePythonInterpreter" not in r.stderr, r.stderr[-4000:]
 
 

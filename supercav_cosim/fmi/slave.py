@@ -221,7 +221,7 @@ class BlockSlave(Fmi2Slave):
             if self.mode != "step":
                 # before the first step: from the current parameters, at the start time
                 self.model = self.block.from_values(self.values, self.start_time)
-            self._outputs = self.model.outputs(self.inputs, self.time)
+            self._outputs = self.model.outputs(tuple(self.inputs), self.time)
         return self._outputs
 
     def _output(self, i: int):
@@ -239,7 +239,7 @@ class BlockSlave(Fmi2Slave):
         def finish():
             self.model = self.block.from_values(self.values, self.start_time)
             self.time = self.start_time
-            self._outputs = self.model.outputs(self.inputs, self.time)
+            self._outputs = self.model.outputs(tuple(self.inputs), self.time)
             self.mode = "step"
         self._guard("fmi2ExitInitializationMode", finish)
 
@@ -259,8 +259,9 @@ class BlockSlave(Fmi2Slave):
 
     def _step(self, t: float, h: float) -> bool:
         model = self.model
-        held = model.outputs(self.inputs, t) if self.block.SAMPLED else None
-        model.advance(self.inputs, t, h)
+        inputs = tuple(self.inputs)
+        held = model.outputs(inputs, t) if self.block.SAMPLED else None
+        model.advance(inputs, t, h)
         self.time = t + h
         self._outputs = held
         return True

@@ -8,22 +8,22 @@ A block is what an FMU, the monolithic engine and the scenario loader all see:
   checked, missing ones at their declared defaults; :class:`~.specs.ParameterError` names a bad one;
 * an instance ``Block(config, start_time)`` holds the block's memory (the plant's state, the adaptive
   estimate, the actuator positions), starting from the configured initial values;
-* ``outputs(inputs, t)``: the outputs at time t from the memory and the inputs (in ``INPUTS`` order), in
-  ``OUTPUTS`` order; it changes nothing;
+* ``outputs(inputs, t)``: the outputs at time t from the memory and the inputs (a tuple, in ``INPUTS``
+  order), in ``OUTPUTS`` order; it changes nothing;
 * ``advance(inputs, t, h)``: the memory from t to t + h with the inputs held over the step (zero-order
   hold).  A *sampled* block (``SAMPLED``) takes its sample at t there: its outputs over [t, t + h) are
   ``outputs(inputs, t)``.  A continuous block's outputs after the step are ``outputs(inputs, t + h)``;
 * ``state()`` / ``restore(state)``: the memory as JSON-able data and back.
 
 The sampled blocks remember the last sample they computed, so ``outputs`` followed by ``advance`` with the
-same inputs and time evaluates the control law (or the fault model) once; the result is the same as
-evaluating it twice.
+same inputs tuple (the same object: tuples cannot change) and time evaluates the control law (or the fault
+model) once; the result is the same as evaluating it twice.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Mapping, Sequence
+from typing import Any, ClassVar, Mapping
 
 from .control import (ControlGains, ControlSample, adaptive_ftc_control, adaptive_gain, advance_adaptation,
                       backstepping_control)
@@ -72,10 +72,10 @@ class Block:
         """Back to the configured initial memory."""
         raise NotImplementedError
 
-    def outputs(self, inputs: Sequence[float], t: float) -> tuple:
+    def outputs(self, inputs: tuple, t: float) -> tuple:
         raise NotImplementedError
 
-    def advance(self, inputs: Sequence[float], t: float, h: float) -> None:
+    def advance(self, inputs: tuple, t: float, h: float) -> None:
         raise NotImplementedError
 
     def state(self) -> dict:
@@ -137,11 +137,11 @@ class PlantBlock(Block):
     def reset(self) -> None:
         self.x = self.config.initial
 
-    def outputs(self, inputs: Sequence[float], t: float) -> tuple:
+    def outputs(self, inputs: tuple, t: float) -> tuple:
         c = self.config
         return self.x + plant_outputs(self.x, inputs[0], inputs[1], c.vehicle, c.planing_model)
 
-    def advance(self, inputs: Sequence[float], t: float, h: float) -> None:
+    def advance(self, inputs: tuple, t: float, h: float) -> None:
         c = self.config
         self.x = rk4_step(self.x, inputs[0], inputs[1], h, c.substeps, c.vehicle, c.planing_model)
 
@@ -168,7 +168,7 @@ class ControllerConfig:
         """The built-in reference at t (the nominal V sets the pitch reference of depth profiles)."""
         return reference_sample(self.reference, t, self.model.vehicle.V)
 
-    def sample(self, x: Sequence[float], ref: RefSample, rho_hat: tuple[float, float]) -> ControlSample:
+    def sample(self, x: tuple, ref: RefSample, rho_hat: tuple[float, float]) -> ControlSample:
         """The selected law at state x, reference ref and current rho_hat."""
         if self.law == "ftc":
             return adaptive_ftc_control(x, ref, self.model, self.gains, rho_hat)
@@ -239,20 +239,20 @@ class ControllerBlock(Block):
         self.rho_hat = self.config.gains.rho_hat0
         self._last: tuple | None = None
 
-    def _sample(self, inputs: Sequence[float], t: float) -> tuple[ControlSample, RefSample]:
-        key = (t, tuple(inputs))
-        if self._last is None or self._last[0] != key:
+    def _sample(self, inputs: tuple, t: float) -> tuple[ControlSample, RefSample]:
+        last = self._last
+        if last is None or last[0] is not inputs or last[1] != t:
             cfg = self.config
             ref = external_sample(*inputs[4:14]) if cfg.reference.kind == "external" else cfg.reference_at(t)
-            self._last = (key, cfg.sample(inputs[:4], ref, self.rho_hat), ref)
-        return self._last[1], self._last[2]
+            last = self._last = (inputs, t, cfg.sample(inputs[:4], ref, self.rho_hat), ref)
+        return last[2], last[3]
 
-    def outputs(self, inputs: Sequence[float], t: float) -> tuple:
+    def outputs(self, inputs: tuple, t: float) -> tuple:
         sample, ref = self._sample(inputs, t)
         epsilon = adaptive_gain(t, self.config.gains, self.start_time)
         return sample.u + self.rho_hat + (epsilon,) + sample.e1 + sample.e2 + ref.x1d + ref.x2d
 
-    def advance(self, inputs: Sequence[float], t: float, h: float) -> None:
+    def advance(self, inputs: tuple, t: float, h: float) -> None:
         sample, _ = self._sample(inputs, t)
         self.rho_hat = self.config.advance(self.rho_hat, sample, t, h, self.start_time)
         self._last = None
@@ -284,7 +284,7 @@ class FaultConfig:
                     times += [w.onset] + ([w.end] if w.end < math.inf else [])
         return sorted(set(times))
 
-    def output(self, u: Sequence[float], t: float, states: tuple[ActuatorState, ActuatorState]):
+    def output(self, u: tuple, t: float, states: tuple[ActuatorState, ActuatorState]):
         """((fin sample, cavitator sample), new states) for u = (delta_f_cmd, delta_c_cmd) sampled at t."""
         fin, sf = actuator_output(u[0], t, self.fin, states[0])
         cav, sc = actuator_output(u[1], t, self.cavitator, states[1])
@@ -320,17 +320,17 @@ class FaultBlock(Block):
         self.memory = (ActuatorState(), ActuatorState())
         self._last: tuple | None = None
 
-    def _sample(self, inputs: Sequence[float], t: float):
-        key = (t, tuple(inputs))
-        if self._last is None or self._last[0] != key:
-            self._last = (key, *self.config.output(inputs, t, self.memory))
-        return self._last[1], self._last[2]
+    def _sample(self, inputs: tuple, t: float):
+        last = self._last
+        if last is None or last[0] is not inputs or last[1] != t:
+            last = self._last = (inputs, t, *self.config.output(inputs, t, self.memory))
+        return last[2], last[3]
 
-    def outputs(self, inputs: Sequence[float], t: float) -> tuple:
+    def outputs(self, inputs: tuple, t: float) -> tuple:
         (fin, cav), _ = self._sample(inputs, t)
         return (fin.tau, cav.tau, fin.g, cav.g, fin.d, cav.d)
 
-    def advance(self, inputs: Sequence[float], t: float, h: float) -> None:
+    def advance(self, inputs: tuple, t: float, h: float) -> None:
         _, self.memory = self._sample(inputs, t)
         self._last = None
 

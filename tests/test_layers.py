@@ -1,0 +1,116 @@
+"""The package's layers, read from the source's imports (ast, imports inside functions included):
+no import cycle; model/ on the standard library alone; fmi/ on model/; cosim/ on neither model/ nor the
+application; the FMU runtime (model/ and fmi/slave.py) on the standard library and pythonfmu alone."""
+import ast
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "supercav_cosim"
+NAME = "supercav_cosim"
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+MODULES = {_module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+
+
+def _imports(name: str) -> set[str]:
+    """Every module ``name`` imports: absolute names; a project module resolved to the module itself."""
+    path = MODULES[name]
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[:len(base) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module
+            # "from . import metrics" imports a module; "from .x import name" imports x
+            subs = [f"{target}.{a.name}" for a in node.names if f"{target}.{a.name}" in MODULES]
+            found |= set(subs) if subs else {target}
+    return found
+
+
+def _project_imports(name: str) -> set[str]:
+    out = set()
+    for imp in _imports(name):
+        if imp == NAME or imp.startswith(NAME + "."):
+            while imp not in MODULES:  # "supercav_cosim.model.blocks.Block" -> its module
+                imp = imp.rpartition(".")[0]
+            out.add(imp)
+    return out - {name}
+
+
+def _layer(name: str) -> str:
+    parts = name.split(".")
+    return parts[1] if len(parts) > 1 and parts[1] in ("model", "fmi", "cosim") else "application"
+
+
+def test_the_analysis_sees_imports_inside_functions():
+    # a self-check of the reader: results.py imports metrics at module level, and the reader resolves it
+    assert "supercav_cosim.metrics" in _project_imports("supercav_cosim.results")
+    assert "supercav_cosim.model.blocks" in _project_imports("supercav_cosim.fmi.slave")
+
+
+def test_no_import_cycle():
+    graph = {m: _project_imports(m) for m in MODULES}
+    state: dict[str, int] = {}
+    path: list[str] = []
+
+    def visit(m):
+        state[m] = 1
+        path.append(m)
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                pytest.fail("import cycle: " + " -> ".join(path[path.index(n):] + [n]))
+            if n not in state:
+                visit(n)
+        path.pop()
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m)
+
+
+@pytest.mark.parametrize("name", [m for m in MODULES if _layer(m) == "model"])
+def test_model_imports_only_the_standard_library_and_itself(name):
+    for imp in _imports(name):
+        top = imp.split(".")[0]
+        if top == NAME:
+            assert _layer(imp) == "model", f"{name} imports {imp}"
+        else:
+            assert top in sys.stdlib_module_names or top == "__future__", f"{name} imports {imp}"
+
+
+@pytest.mark.parametrize("name", [m for m in MODULES if _layer(m) == "cosim"])
+def test_cosim_knows_no_model_and_no_application(name):
+    for imp in _project_imports(name):
+        assert _layer(imp) == "cosim", f"{name} imports {imp}"
+
+
+@pytest.mark.parametrize("name", [m for m in MODULES if _layer(m) == "fmi"])
+def test_fmi_depends_only_on_model(name):
+    for imp in _project_imports(name):
+        assert _layer(imp) in ("fmi", "model") or imp == NAME, f"{name} imports {imp}"
+
+
+def test_the_fmu_runtime_needs_only_the_standard_library_and_pythonfmu():
+    from supercav_cosim.fmi.build import vendored_files
+    for path, _ in vendored_files():
+        name = _module_name(path)
+        for imp in _imports(name):
+            top = imp.split(".")[0]
+            assert (top in sys.stdlib_module_names or top in ("__future__", "pythonfmu")
+                    or (top == NAME and _layer(imp) in ("model", "fmi"))), f"{name} imports {imp}"
