@@ -75,7 +75,6 @@ class _Instance:
         reals = [v for v in self.md.modelVariables if v.causality == "output" and v.type == "Real"]
         self.sampled = bool(reals) and all(v.variability == "discrete" for v in reals)
         self.parameters = comp.parameters
-        self.calls = 0
 
     def call(self, function: str, *args) -> int:
         """Call the FMI function ``function`` of this instance; its status is checked."""
@@ -142,19 +141,16 @@ class _Instance:
 
     def set_inputs(self) -> None:
         if self.n_in:
-            self.calls += 1
             status = self._set(self.c, self.in_vr, self.n_in, self.in_val)
             if status != FMI2_OK:
                 check_status(status, self.name, "fmi2SetReal")
 
     def read_outputs(self) -> None:
         if self.n_out:
-            self.calls += 1
             status = self._get(self.c, self.out_vr, self.n_out, self.out_val)
             if status != FMI2_OK:
                 check_status(status, self.name, "fmi2GetReal")
         if self.n_bool:
-            self.calls += 1
             status = self._get_bool(self.c, self.bool_vr, self.n_bool, self.bool_val)
             if status != FMI2_OK:
                 check_status(status, self.name, "fmi2GetBoolean")
@@ -168,7 +164,6 @@ class _Instance:
         """Record the values at the start of the step (call after the inputs are set, before doStep)."""
         self.record_latest()
         if self.n_ff:
-            self.calls += 1
             status = self._get(self.c, self.ff_vr, self.n_ff, self.ff_val)
             if status != FMI2_OK:
                 check_status(status, self.name, "fmi2GetReal")
@@ -176,8 +171,12 @@ class _Instance:
             for j, i in enumerate(self.ff_pos):
                 rec[i] = val[j]
 
+    def calls_per_step(self) -> int:
+        """FMI calls this component takes in one step of the loop: set, get (Real, Boolean), the re-read of
+        feedthrough outputs, doStep."""
+        return (self.n_in > 0) + (self.n_out > 0) + (self.n_bool > 0) + (self.n_ff > 0) + 1
+
     def do_step(self, t: float, h: float) -> None:
-        self.calls += 1
         status = self._step(self.c, t, h, 1)
         if status != FMI2_OK:
             check_status(status, self.name, "fmi2DoStep", f"({t:.17g}, {h:.17g})")
@@ -279,23 +278,25 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
     plan = [(insts[c.source], reads[c.source].index(c.output), insts[c.target], i)
             for n in insts for i, c in enumerate(cn for cn in system.connections if cn.target == n)]
     by_target = {n: [p for p in plan if p[2] is insts[n]] for n in insts}
-    # where each recorded column comes from: per buffer, (numpy view, buffer positions, column positions)
-    groups = []
+    # recording: each step appends a copy of every recording buffer (bytes, the cheapest copy from Python);
+    # the columns are picked out of them once at the end
+    recorders = []   # (history list, buffer as bytes, dtype, buffer positions, column positions)
     for inst in insts.values():
-        for is_bool, buf, names_ in ((False, inst.rec_val, reads[inst.name]), (True, inst.rec_bool, bools[inst.name])):
+        for buf, dtype, names_ in ((inst.rec_val, np.float64, reads[inst.name]),
+                                   (inst.rec_bool, np.int32, bools[inst.name])):
             pairs = [(names_.index(col.split(".", 1)[1]), j) for j, col in enumerate(record)
                      if col.split(".", 1)[0] == inst.name and col.split(".", 1)[1] in names_]
             if pairs:
-                groups.append((np.ctypeslib.as_array(buf), _index([p[0] for p in pairs]),
-                               _index([p[1] for p in pairs])))
+                recorders.append(([], memoryview(buf).cast("B"), dtype, [p[0] for p in pairs], [p[1] for p in pairs]))
+    record_appends = [(history.append, view) for history, view, *_ in recorders]
 
     def pull(inst: _Instance) -> None:
         for src, si, _, ti in by_target[inst.name]:
             inst.in_val[ti] = src.out_val[si]
 
-    def store_row(row: np.ndarray) -> None:
-        for view, buf_idx, col_idx in groups:
-            row[col_idx] = view[buf_idx]
+    def store_row() -> None:
+        for append, view in record_appends:
+            append(view.tobytes())
 
     # ---- initialisation, with an exchange so that every input sees its source's initial output ----
     t0 = grid[0]
@@ -313,8 +314,6 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
         inst.call("fmi2ExitInitializationMode")
         inst.read_outputs()
 
-    data = np.empty((len(grid), len(record)))
-    calls_before = sum(i.calls for i in order)
     continuous = [i for i in order if not i.sampled]
     ticker = _Progress(grid[-1] - t0) if progress else None
     step_fn = _gauss_seidel_step if coupling == "gauss-seidel" else _jacobi_step
@@ -326,24 +325,22 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
             step_fn(order, continuous, pull, t, h)
         except Exception as e:
             raise CosimError(f"step at t = {t:g} failed: {e}") from None
-        store_row(data[k])
+        store_row()
         if ticker:
             ticker.update(t + h - t0)
     if stats is not None:
         stats["loop_s"] = _time.perf_counter() - loop_start
         stats["steps"] = len(grid) - 1
-        stats["fmi_calls_per_step"] = (sum(i.calls for i in order) - calls_before) / (len(grid) - 1)
+        stats["fmi_calls_per_step"] = sum(i.calls_per_step() for i in order)
     for inst in continuous:  # the final row: the values after the last step, with the inputs of that step
         inst.record_latest()
-    store_row(data[-1])
-    return Trajectory(["time"] + record, np.column_stack([np.array(grid), data]))
-
-
-def _index(positions: list[int]):
-    """A slice where the positions are consecutive (much cheaper per row than an index array)."""
-    if positions == list(range(positions[0], positions[0] + len(positions))):
-        return slice(positions[0], positions[0] + len(positions))
-    return np.array(positions)
+    store_row()
+    data = np.empty((len(grid), 1 + len(record)))
+    data[:, 0] = grid
+    for history, view, dtype, buf_pos, col_pos in recorders:
+        table = np.frombuffer(b"".join(history), dtype=dtype).reshape(len(grid), -1)
+        data[:, [1 + j for j in col_pos]] = table[:, buf_pos]
+    return Trajectory(["time"] + record, data)
 
 
 def _gauss_seidel_step(order, continuous, pull, t, h):

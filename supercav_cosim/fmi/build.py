@@ -99,7 +99,7 @@ def _fmi_headers() -> Path:
 def compile_shim(dest: Path, real_library: str) -> None:
     """Compile the loader shim against this interpreter's headers (gcc); raises :class:`BuildError`."""
     include = sysconfig.get_paths()["include"]
-    cmd = ["gcc", "-shared", "-fPIC", "-O2", "-Wall", f'-DSHIM_REAL_LIBRARY="{real_library}"',
+    cmd = ["gcc", "-shared", "-fPIC", "-O2", "-Wall", "-Werror", f'-DSHIM_REAL_LIBRARY="{real_library}"',
            f"-I{_fmi_headers()}", f"-I{include}", str(SHIM_SOURCE), "-o", str(dest), "-ldl", "-lpthread"]
     try:
         subprocess.run(cmd, check=True, capture_output=True, text=True)
@@ -122,6 +122,28 @@ def python_runtime_config() -> str:
             f"{sys.version_info.major}.{sys.version_info.minor}).\n"
             f"# Override with SUPERCAV_FMU_LIBPYTHON / SUPERCAV_FMU_PYTHONHOME.\n"
             f"libpython={lib}\nhome={sys.base_prefix}\n")
+
+
+def variable_table(model_description: bytes, block: type) -> str:
+    """resources/variables.tsv, the native shim's table of the FMU's variables: per value reference, in order,
+    its type, causality, whether it is an output with direct feedthrough, and the checks of its values
+    (``min_exclusive``, ``allow_inf``, min, max; ``-`` for no bound), from the block's declarations."""
+    from xml.etree import ElementTree as ET
+
+    specs = {s.name: s for s in block.PARAMETERS + block.INPUTS + block.OUTPUTS}
+    rows = ["# supercav-cosim variable table 1: vr type causality feedthrough min_exclusive allow_inf min max name",
+            f"sampled {int(block.SAMPLED)}"]
+    variables = sorted(ET.fromstring(model_description).iter("ScalarVariable"), key=lambda v: int(v.get("valueReference")))
+    for expected, sv in enumerate(variables):
+        vr, name = int(sv.get("valueReference")), sv.get("name")
+        if vr != expected or not re.fullmatch(r"[\w.\[\]]{1,127}", name):
+            raise BuildError(f"{name}: value references must run 0, 1, 2, ... and names be plain for the shim's table")
+        spec = specs[name]
+        bound = lambda x: "-" if x is None else repr(float(x))  # noqa: E731
+        rows.append("\t".join([str(vr), sv[0].tag[0], sv.get("causality"), str(int(name in block.FEEDTHROUGH)),
+                                str(int(getattr(spec, "min_exclusive", False))), str(int(getattr(spec, "allow_inf", False))),
+                                bound(spec.min), bound(spec.max), name]))
+    return "\n".join(rows) + "\n"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -198,6 +220,7 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None) -> 
                 data = zin.read(name)
                 if name == "modelDescription.xml":
                     data = complete_model_description(data, block, tool)
+                    zout.writestr("resources/variables.tsv", variable_table(data, block))
                 zout.writestr(name, data)
             zout.write(shim, f"binaries/linux64/{model}.so")
             zout.write(export_lib, f"binaries/linux64/{model}-pythonfmu.so")

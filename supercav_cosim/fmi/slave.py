@@ -3,16 +3,20 @@
 A slave in ``fmu_src/`` names its block (``block = PlantBlock``) and its description; :class:`BlockSlave`
 declares the FMI variables from the block's declarations and gives every FMU the same behaviour:
 
+* every variable's value lives in one buffer of doubles indexed by value reference, followed by two slots:
+  the instance's mode and a "outputs may be stale" flag.  In an FMU the buffer is C memory owned by the
+  native shim (``native/fmu_shim.c``), which answers fmi2Get*/fmi2Set* from it without entering Python (the
+  table of which calls take which path is in the README); elsewhere (pythonfmu's build) it is a local array;
 * parameters are checked when set (range, type, NaN) and again, across fields, when initialisation ends;
-  inputs must be finite.  A bad value is not applied; it is reported through the FMI logger with the
-  variable's name and status error (the FMU's native shim then returns fmi2Error, not fmi2Fatal);
+  inputs must be finite and within their bounds.  A bad value is not applied; it is reported through the
+  FMI logger with the variable's name and status error (the shim returns fmi2Error, not fmi2Fatal);
 * fmi2DoStep must start at the FMU's current time and have a finite, positive step size; otherwise it is
   refused with both numbers in the message, as the Modelica Reference-FMUs do;
 * no exception escapes to pythonfmu (which would make it fmi2Fatal): an unexpected one is logged as an error
   and leaves the instance in an error state, in which doStep refuses to run;
 * outputs are available in initialisation mode and follow the inputs set there, so a master can exchange
-  values before the first step;
-* get/set FMU state covers the whole internal state (block memory, inputs, time, mode), and serialises to JSON.
+  values before the first step; after each step every output is in the buffer;
+* get/set FMU state covers the whole internal state (the buffer, time, block memory), serialised as JSON.
 
 This module runs inside the FMUs (it is vendored with ``model/``): standard library, pythonfmu and
 ``model/`` only.  The slave modules import :class:`BlockSlave` *as* ``Fmi2Slave`` (``class X(Fmi2Slave):``)
@@ -23,13 +27,14 @@ from __future__ import annotations
 import json
 import math
 import sys
+from pathlib import Path
 from typing import Any
 
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
 from ..model.blocks import Block
-from ..model.specs import ParameterError, SignalSpec
+from ..model.specs import ParameterError, ParameterSpec, SignalSpec
 
 AUTHOR = "supercav-cosim"
 LICENSE = "MIT"
@@ -45,14 +50,36 @@ LOG_CATEGORIES = {
 #: relative tolerance on fmi2DoStep's currentCommunicationPoint against the FMU's time: a host's clock that
 #: adds h each step, or converts integer nanoseconds, differs from the FMU's t + h by a few ulps
 TIME_RELATIVE_TOLERANCE = 1e-9
-
-
+#: the instance's modes, by the code stored in the buffer's mode slot (the shim reads it: keep in step)
+MODES = ("instantiated", "initialization", "step", "error")
+#: the native shim's Python module, by shim path (one per FMU binary)
+_SHIM_MODULES: dict[str, Any] = {}
 #: references to the slave modules' globals, one per class statement run (see BlockSlave.__init_subclass__)
 _SLAVE_MODULE_GLOBALS: list[dict] = []
 
 
 def _variable(kind: type, name: str, **kw):
     return {float: Real, int: Integer, bool: Boolean}[kind](name, **kw)
+
+
+def _shared_buffer(resources: str | None, model: str, size: int, step, refresh):
+    """(the native shim's value buffer of this instance, the shim's module), or a local buffer and None where
+    there is no shim (the build).  The shim then calls ``step(t, h)`` for fmi2DoStep and ``refresh()`` before
+    it answers a get of outputs that may be stale, directly rather than through pythonfmu's export layer."""
+    if resources:
+        shim = Path(resources).parent / "binaries" / "linux64" / f"{model}.so"
+        module = _SHIM_MODULES.get(str(shim))
+        if module is None and shim.is_file():
+            import importlib.machinery
+            import importlib.util
+            loader = importlib.machinery.ExtensionFileLoader("_supercav_shim", str(shim))
+            spec = importlib.util.spec_from_file_location("_supercav_shim", str(shim), loader=loader)
+            module = _SHIM_MODULES[str(shim)] = importlib.util.module_from_spec(spec)
+        if module is not None:
+            view = module.attach(8 * size, step, refresh)
+            if view is not None:
+                return view.cast("d"), module
+    return memoryview(bytearray(8 * size)).cast("d"), None
 
 
 class BlockSlave(Fmi2Slave):
@@ -83,34 +110,41 @@ class BlockSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         block = self.block
-        self.values: dict[str, Any] = {s.name: s.default for s in block.PARAMETERS}
-        self.inputs: list[Any] = [s.start for s in block.INPUTS]
-        self.model: Block | None = None
-        self._outputs: tuple | None = None
-        self._specs = {s.name: s for s in block.PARAMETERS}
-        self.mode = "instantiated"   # instantiated | initialization | step | error
-        self.start_time = 0.0
-        self.time = 0.0
+        self._params: list[tuple[int, ParameterSpec]] = []
         for spec in block.PARAMETERS:
+            self._params.append((len(self.vars), spec))
             self.register_variable(_variable(
                 spec.kind, spec.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-                description=spec.description, getter=lambda n=spec.name: self.values[n],
-                setter=lambda v, n=spec.name: self._set_parameter(n, v)), nested=False)
-        for i, sig in enumerate(block.INPUTS):
+                description=spec.description,
+                getter=lambda vr=len(self.vars), k=spec.kind: k(self._buf[vr]),
+                setter=lambda v, s=spec, vr=len(self.vars): self._set_parameter(vr, s, v)), nested=False)
+        self._in_lo = len(self.vars)
+        for sig in block.INPUTS:
             self.register_variable(_variable(
                 sig.kind, sig.name, causality=Fmi2Causality.input,
                 variability=Fmi2Variability.continuous if sig.kind is float else Fmi2Variability.discrete,
-                description=sig.description, getter=lambda i=i: self.inputs[i],
-                setter=lambda v, i=i: self._set_input(i, v)), nested=False)
-        for i, sig in enumerate(block.OUTPUTS):
+                description=sig.description,
+                getter=lambda vr=len(self.vars), k=sig.kind: k(self._buf[vr]),
+                setter=lambda v, s=sig, vr=len(self.vars): self._set_input(vr, s, v)), nested=False)
+        self._out_lo = self._in_hi = len(self.vars)
+        for sig in block.OUTPUTS:
             self.register_variable(_variable(
                 sig.kind, sig.name, causality=Fmi2Causality.output, variability=self.output_variability(sig),
-                description=sig.description, getter=lambda i=i: self._output(i)), nested=False)
-        # fast paths of the per-step calls: value reference -> input / output position
-        by_name = {v.name: vr for vr, v in self.vars.items()}
-        self._input_by_vr = {by_name[s.name]: i for i, s in enumerate(block.INPUTS) if s.kind is float}
-        self._output_by_vr = {by_name[s.name]: i for i, s in enumerate(block.OUTPUTS) if s.kind is float}
-        self._bool_output_by_vr = {by_name[s.name]: i for i, s in enumerate(block.OUTPUTS) if s.kind is bool}
+                description=sig.description,
+                getter=lambda vr=len(self.vars), k=sig.kind: k(self._current_outputs()[vr - self._out_lo])),
+                nested=False)
+        self._out_hi = n = len(self.vars)
+        self._mode_slot, self._stale_slot = n, n + 1
+        self._buf, self._shim = _shared_buffer(kwargs.get("resources"), type(self).__name__, n + 2, self.do_step,
+                                               self._current_outputs)
+        starts = [s.default for s in block.PARAMETERS] + [s.start for s in block.INPUTS + block.OUTPUTS]
+        for vr, start in enumerate(starts):
+            self._buf[vr] = float(start)
+        self.model: Block | None = None
+        self.start_time = 0.0
+        self.time = 0.0
+        self.mode = "instantiated"
+        self._buf[self._stale_slot] = 1.0
 
     @classmethod
     def output_variability(cls, sig: SignalSpec) -> Fmi2Variability:
@@ -118,7 +152,30 @@ class BlockSlave(Fmi2Slave):
         continuous = sig.kind is float and not cls.block.SAMPLED
         return Fmi2Variability.continuous if continuous else Fmi2Variability.discrete
 
+    @property
+    def mode(self) -> str:
+        """instantiated | initialization | step | error, kept in the buffer where the shim reads it."""
+        return MODES[int(self._buf[self._mode_slot])]
+
+    @mode.setter
+    def mode(self, value: str) -> None:
+        self._buf[self._mode_slot] = float(MODES.index(value))
+
+    def parameter_values(self) -> dict[str, Any]:
+        """The parameters now, by name, as the block's kinds (float, int, bool)."""
+        buf = self._buf
+        return {spec.name: spec.kind(buf[vr]) for vr, spec in self._params}
+
+    def _inputs(self) -> tuple:
+        return tuple(self._buf[self._in_lo:self._in_hi])
+
     # ---- errors and logging --------------------------------------------------------------------
+    def log(self, msg: str, status: Fmi2Status = Fmi2Status.ok, category: str | None = None, debug=None) -> None:
+        # in a call the shim makes directly, straight to the host; otherwise queued for pythonfmu to pass on
+        if self._shim is not None and self._shim.log(int(status), category or "", msg):
+            return
+        super().log(msg, status, category, debug)
+
     def error(self, message: str, fatal_to_instance: bool = False) -> None:
         self.log(message, Fmi2Status.error, "logStatusError")
         if fatal_to_instance:
@@ -133,44 +190,30 @@ class BlockSlave(Fmi2Slave):
             self.error(f"{what} failed: {type(e).__name__}: {e}", fatal_to_instance=True)
         return None
 
-    # ---- setters -------------------------------------------------------------------------------
-    def _set_parameter(self, name: str, value: Any) -> None:
+    # ---- setters (the shim checks and applies sets itself; these serve a host without it) -----------
+    def _set_parameter(self, vr: int, spec: ParameterSpec, value: Any) -> None:
         if self.mode in ("step", "error"):
-            self.error(f"parameter {name} is fixed after initialisation; value {value!r} not applied")
+            self.error(f"parameter {spec.name} is fixed after initialisation; value {value!r} not applied")
             return
         try:
-            self.values[name] = self._specs[name].check(value)
+            self._buf[vr] = float(spec.check(value))
         except ParameterError as e:
-            self.error(f"parameter {name} = {value!r}: {e.reason}; value not applied")
+            self.error(f"parameter {spec.name} = {value!r}: {e.reason}; value not applied")
             return
-        self._outputs = None
+        self._buf[self._stale_slot] = 1.0
 
-    def _set_input(self, i: int, value: Any) -> None:
+    def _set_input(self, vr: int, sig: SignalSpec, value: Any) -> None:
         if isinstance(value, float) and not math.isfinite(value):
-            self.error(f"input {self.block.INPUTS[i].name} = {value!r}: not finite; the previous value "
-                       f"{self.inputs[i]!r} is kept")
+            self.error(f"input {sig.name} = {value!r}: not finite; the previous value {self._buf[vr]!r} is kept")
             return
-        self.inputs[i] = value
-        if self.mode != "step" or not self.block.SAMPLED:
-            self._outputs = None   # outputs follow the inputs, except those held by a sampled block
+        if (sig.min is not None and value < sig.min) or (sig.max is not None and value > sig.max):
+            self.error(f"input {sig.name} = {value!r}: outside [{sig.min:g}, {sig.max:g}]; the previous value "
+                       f"{self._buf[vr]!r} is kept")
+            return
+        self._buf[vr] = float(value)
+        self._buf[self._stale_slot] = 1.0
 
     def set_real(self, vrs, values):
-        if self.mode == "step":
-            try:  # the per-step call: inputs only (a KeyError sends anything else to the generic path)
-                positions = [self._input_by_vr[vr] for vr in vrs]
-            except KeyError:
-                positions = None
-            if positions is not None:
-                # _set_input inlined for finite values (this runs on every step); it handles the rest
-                current = self.inputs
-                for i, v in zip(positions, values):
-                    if math.isfinite(v):
-                        current[i] = v
-                    else:
-                        self._set_input(i, v)
-                if not self.block.SAMPLED:
-                    self._outputs = None
-                return
         self._guard("fmi2SetReal", super().set_real, vrs, values)
 
     def set_integer(self, vrs, values):
@@ -179,25 +222,7 @@ class BlockSlave(Fmi2Slave):
     def set_boolean(self, vrs, values):
         self._guard("fmi2SetBoolean", super().set_boolean, vrs, values)
 
-    def _fast_outputs(self, vrs, index, convert):
-        """The per-step read: outputs only, in step mode; None when the generic path must answer."""
-        if self.mode != "step":
-            return None
-        try:
-            positions = [index[vr] for vr in vrs]
-        except KeyError:
-            return None
-        try:
-            out = self._outputs if self._outputs is not None else self._current_outputs()
-        except Exception as e:  # noqa: BLE001 - nothing may escape to pythonfmu (it would be fmi2Fatal)
-            self.error(f"computing outputs failed: {type(e).__name__}: {e}", fatal_to_instance=True)
-            return [convert(0)] * len(vrs)
-        return [convert(out[i]) for i in positions]
-
     def get_real(self, vrs):
-        fast = self._fast_outputs(vrs, self._output_by_vr, float)
-        if fast is not None:
-            return fast
         out = self._guard("fmi2GetReal", super().get_real, vrs)
         return out if out is not None else [math.nan] * len(vrs)
 
@@ -206,40 +231,45 @@ class BlockSlave(Fmi2Slave):
         return out if out is not None else [0] * len(vrs)
 
     def get_boolean(self, vrs):
-        fast = self._fast_outputs(vrs, self._bool_output_by_vr, bool)
-        if fast is not None:
-            return fast
         out = self._guard("fmi2GetBoolean", super().get_boolean, vrs)
         return out if out is not None else [False] * len(vrs)
 
     # ---- outputs -------------------------------------------------------------------------------
-    def _current_outputs(self) -> tuple:
-        """The outputs now, computed when first asked for after a change (the single place that does it)."""
-        if self._outputs is None:
-            if self.mode == "error":
-                return tuple(sig.start for sig in self.block.OUTPUTS)
-            if self.mode != "step":
-                # before the first step: from the current parameters, at the start time
-                self.model = self.block.from_values(self.values, self.start_time)
-            self._outputs = self.model.outputs(tuple(self.inputs), self.time)
-        return self._outputs
+    def _write_outputs(self, outputs: tuple) -> None:
+        buf, lo = self._buf, self._out_lo
+        for i, v in enumerate(outputs):
+            buf[lo + i] = v
+        buf[self._stale_slot] = 0.0
 
-    def _output(self, i: int):
-        return self._current_outputs()[i]
+    def _current_outputs(self) -> memoryview:
+        """The outputs now, computed and written to the buffer when they may be stale (the one place that
+        computes them outside a step)."""
+        buf = self._buf
+        if buf[self._stale_slot]:
+            mode = self.mode
+            if mode in ("instantiated", "initialization"):
+                # before the first step: from the current parameters, at the start time
+                self.model = self.block.from_values(self.parameter_values(), self.start_time)
+                self._write_outputs(self.model.outputs(self._inputs(), self.time))
+            elif mode == "step" and not self.block.SAMPLED:
+                self._write_outputs(self.model.outputs(self._inputs(), self.time))
+            # a sampled block in step mode holds the outputs of its last sample; in error mode they stay
+        return buf[self._out_lo:self._out_hi]
 
     # ---- life cycle ----------------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.start_time = self.time = float(start_time)
+        self._buf[self._stale_slot] = 1.0
 
     def enter_initialization_mode(self):
         self.mode = "initialization"
-        self._outputs = None
+        self._buf[self._stale_slot] = 1.0
 
     def exit_initialization_mode(self):
         def finish():
-            self.model = self.block.from_values(self.values, self.start_time)
+            self.model = self.block.from_values(self.parameter_values(), self.start_time)
             self.time = self.start_time
-            self._outputs = self.model.outputs(tuple(self.inputs), self.time)
+            self._write_outputs(self.model.outputs(self._inputs(), self.time))
             self.mode = "step"
         self._guard("fmi2ExitInitializationMode", finish)
 
@@ -259,32 +289,34 @@ class BlockSlave(Fmi2Slave):
 
     def _step(self, t: float, h: float) -> bool:
         model = self.model
-        inputs = tuple(self.inputs)
-        held = model.outputs(inputs, t) if self.block.SAMPLED else None
-        model.advance(inputs, t, h)
+        inputs = self._inputs()
+        if self.block.SAMPLED:
+            held = model.outputs(inputs, t)
+            model.advance(inputs, t, h)
+        else:
+            model.advance(inputs, t, h)
+            held = model.outputs(inputs, t + h)
         self.time = t + h
-        self._outputs = held
+        self._write_outputs(held)
         return True
 
     # ---- FMU state -----------------------------------------------------------------------------
     def _get_fmu_state(self) -> dict:
         return json.loads(json.dumps({
-            "values": self.values, "inputs": self.inputs, "mode": self.mode, "time": self.time,
-            "start_time": self.start_time, "outputs": self._outputs,
+            "buffer": self._buf.tolist(), "time": self.time, "start_time": self.start_time,
             "memory": self.model.state() if self.model is not None else None}))
 
     def _set_fmu_state(self, state: dict) -> None:
         def restore():
-            self.values = dict(state["values"])
-            self.inputs = list(state["inputs"])
-            self.mode = state["mode"]
+            buf = self._buf
+            for i, v in enumerate(state["buffer"]):
+                buf[i] = v
             self.time = state["time"]
             self.start_time = state["start_time"]
             self.model = None
             if state["memory"] is not None:
-                self.model = self.block.from_values(self.values, self.start_time)
+                self.model = self.block.from_values(self.parameter_values(), self.start_time)
                 self.model.restore(state["memory"])
-            self._outputs = tuple(state["outputs"]) if state["outputs"] is not None else None
         self._guard("fmi2SetFMUstate", restore)
 
     @staticmethod

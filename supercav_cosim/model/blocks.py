@@ -107,10 +107,10 @@ class PlantBlock(Block):
 
     PARAMETERS = VEHICLE_SPECS + PLANT_OPTION_SPECS
     INPUTS = [
-        SignalSpec("delta_f", "Fin deflection delta_f reaching the vehicle (Eq 15)", "rad", min=-math.pi / 2,
-                   max=math.pi / 2),
-        SignalSpec("delta_c", "Cavitator deflection delta_c reaching the vehicle (Eq 7)", "rad", min=-math.pi / 2,
-                   max=math.pi / 2),
+        # no bounds: the model takes any finite deflection (the paper's own first command is 114 deg of fin);
+        # the actuator block's u_max is where limits live
+        SignalSpec("delta_f", "Fin deflection delta_f reaching the vehicle (Eq 15)", "rad"),
+        SignalSpec("delta_c", "Cavitator deflection delta_c reaching the vehicle (Eq 7)", "rad"),
     ]
     OUTPUTS = [
         SignalSpec("z", "Depth z, positive down (Eq 1)", "m"),

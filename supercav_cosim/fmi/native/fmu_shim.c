@@ -10,7 +10,15 @@
  *      no signal handlers) unless it is already initialised, and releases the GIL;
  *   3. loads the real export library from the FMU's binaries folder and forwards every FMI call to it;
  *   4. wraps the host's logger: messages are formatted safely, honour fmi2SetDebugLogging and its categories
- *      (errors are always passed on), and a call during which the slave logged an error returns fmi2Error.
+ *      (errors are always passed on), and a call during which the slave logged an error returns fmi2Error;
+ *   5. keeps every variable's value in C memory, one buffer of doubles per instance indexed by value
+ *      reference, shared with the Python slave (which gets it as a memoryview from this library's Python
+ *      module _supercav_shim while it is constructed).  fmi2Get* and fmi2Set* are answered from it, with the
+ *      slave's checks (resources/variables.tsv, written by the build, gives each variable's type, causality,
+ *      bounds and name), without entering Python; only an fmi2Get* of an output that the inputs or parameters
+ *      set since the last computation may have changed goes on to Python, once;
+ *   6. gives each host thread that calls into Python a thread state of its own that outlives the call, so a
+ *      worker thread (libcosim, Ecos) pays for taking the GIL, not for creating and destroying a thread state.
  *
  * Compiled by supercav_cosim.build against the building interpreter's Python.h; the interpreter to load is
  * read from resources/python.cfg (lines "libpython=..." and "home=..."), overridable with the environment
@@ -21,6 +29,7 @@
 
 #include <dlfcn.h>
 #include <limits.h>
+#include <math.h>
 #include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -53,6 +62,27 @@ static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
 static int loaded = 0;
 static char load_error[8192] = "";
 
+/* ---- the variables (resources/variables.tsv) -------------------------------------------------------- */
+enum { TYPE_REAL, TYPE_INTEGER, TYPE_BOOLEAN };
+enum { CAUSALITY_PARAMETER, CAUSALITY_INPUT, CAUSALITY_OUTPUT };
+/* the slave's modes, as it stores them in the buffer's mode slot (fmi/slave.py MODES) */
+enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEP, MODE_ERROR };
+
+typedef struct {
+    int type;
+    int causality;
+    int feedthrough;    /* an output that depends directly on inputs */
+    int min_exclusive;
+    int allow_inf;      /* +inf is a legal value (a parameter meaning "no limit") */
+    int has_min, has_max;
+    double min, max;
+    char name[128];
+} Variable;
+
+static Variable *variables = NULL;
+static size_t n_variables = 0;
+static int block_sampled = 0; /* the block holds its outputs over a step */
+
 typedef struct {
     fmi2Component inner;
     fmi2CallbackFunctions host;
@@ -62,7 +92,23 @@ typedef struct {
     size_t n_categories;
     char **categories;
     int error_logged;
+    /* values by value reference, then the slave's mode and its "outputs may be stale" flag */
+    double *values;
+    int attached;        /* the Python slave took the buffer: the fast paths are on */
+    PyObject *py_step;   /* the slave's do_step(t, h) -> bool, called directly by fmi2DoStep */
+    PyObject *py_refresh; /* the slave's method that computes the outputs into the buffer */
 } ShimComponent;
+
+#define MODE_SLOT(s) ((int)(s)->values[n_variables])
+#define STALE_SLOT(s) ((s)->values[n_variables + 1])
+
+/* the instance whose Python slave is being constructed on this thread (fmi2Instantiate, fmi2Reset) */
+static __thread ShimComponent *attaching = NULL;
+static void release_slave_methods(ShimComponent *s);
+
+/* the instance whose slave this thread calls directly (fmi2DoStep, a refresh of the outputs): its messages go
+   straight to the host's logger */
+static __thread ShimComponent *calling = NULL;
 
 /* ---- locating things ------------------------------------------------------------------------------ */
 static void own_directory(char *out, size_t n)
@@ -98,6 +144,54 @@ static void read_config(const char *key, const char *env, char *out, size_t n)
             snprintf(out, n, "%s", line + klen + 1);
             break;
         }
+    }
+    fclose(f);
+}
+
+/* resources/variables.tsv: "sampled 0|1", then per value reference, in order:
+ * vr type causality feedthrough min_exclusive allow_inf min max name (tab-separated; "-" = no bound) */
+static void load_variables(void)
+{
+    char path[PATH_MAX];
+    own_directory(path, sizeof path);
+    strncat(path, "/../../resources/variables.tsv", sizeof path - strlen(path) - 1);
+    FILE *f = fopen(path, "r");
+    if (!f) return; /* an FMU without the table: every call goes to the slave */
+    char line[512];
+    size_t cap = 0;
+    while (fgets(line, sizeof line, f)) {
+        if (line[0] == '#') continue;
+        if (strncmp(line, "sampled ", 8) == 0) {
+            block_sampled = atoi(line + 8);
+            continue;
+        }
+        unsigned vr;
+        char type, causality[16], min[64], max[64], name[128];
+        int ff, mex, inf;
+        if (sscanf(line, "%u %c %15s %d %d %d %63s %63s %127s", &vr, &type, causality, &ff, &mex, &inf, min, max,
+                   name) != 9 || vr != n_variables) {
+            n_variables = 0; /* a malformed table: no fast paths */
+            break;
+        }
+        if (n_variables == cap) {
+            cap = cap ? 2 * cap : 64;
+            Variable *grown = (Variable *)realloc(variables, cap * sizeof *variables);
+            if (!grown) { n_variables = 0; break; }
+            variables = grown;
+        }
+        Variable *v = &variables[n_variables++];
+        v->type = type == 'R' ? TYPE_REAL : type == 'I' ? TYPE_INTEGER : TYPE_BOOLEAN;
+        v->causality = strcmp(causality, "parameter") == 0 ? CAUSALITY_PARAMETER
+                       : strcmp(causality, "input") == 0   ? CAUSALITY_INPUT
+                                                           : CAUSALITY_OUTPUT;
+        v->feedthrough = ff;
+        v->min_exclusive = mex;
+        v->allow_inf = inf;
+        v->has_min = strcmp(min, "-") != 0;
+        v->has_max = strcmp(max, "-") != 0;
+        v->min = v->has_min ? strtod(min, NULL) : 0.0;
+        v->max = v->has_max ? strtod(max, NULL) : 0.0;
+        snprintf(v->name, sizeof v->name, "%s", name);
     }
     fclose(f);
 }
@@ -174,6 +268,123 @@ static int ensure_python(void)
     return 1;
 }
 
+/* ---- the Python module _supercav_shim: hands the value buffer to the slave being constructed ------- */
+typedef PyObject *(*ModuleCreateFn)(struct PyModuleDef *, int);
+typedef PyObject *(*MemoryViewFromMemoryFn)(char *, Py_ssize_t, int);
+typedef Py_ssize_t (*AsSsizeFn)(PyObject *);
+typedef void (*RefFn)(PyObject *);
+typedef int (*ParseTupleFn)(PyObject *, const char *, ...);
+typedef PyObject *(*CallFunctionFn)(PyObject *, const char *, ...);
+typedef PyObject *(*CallNoArgsFn)(PyObject *);
+typedef int (*IsTrueFn)(PyObject *);
+typedef void (*ErrClearFn)(void);
+static MemoryViewFromMemoryFn memoryview_from_memory = NULL;
+static AsSsizeFn as_ssize = NULL;
+static RefFn incref = NULL, decref = NULL;
+static ParseTupleFn parse_tuple = NULL;
+static CallFunctionFn call_function = NULL;
+static CallNoArgsFn call_no_args = NULL;
+static IsTrueFn is_true = NULL;
+static ErrClearFn err_clear = NULL;
+static PyObject *py_none = NULL, *py_true = NULL, *py_false = NULL;
+
+static PyObject *new_reference(PyObject *o)
+{
+    incref(o);
+    return o;
+}
+
+/* attach(nbytes, step, refresh): a writable memoryview of the buffer of the instance being constructed on
+ * this thread, which from then on calls step(t, h) for fmi2DoStep and refresh() before it answers an
+ * fmi2Get* of outputs that may be stale; or None (no such instance, or a buffer of another size: the slave
+ * then keeps its own, and every call goes to it through pythonfmu) */
+static PyObject *shim_attach(PyObject *self, PyObject *args)
+{
+    (void)self;
+    PyObject *nbytes, *step, *refresh;
+    if (!parse_tuple(args, "OOO", &nbytes, &step, &refresh)) return NULL;
+    ShimComponent *s = attaching;
+    Py_ssize_t n = as_ssize(nbytes);
+    if (!s || !s->values || n != (Py_ssize_t)((n_variables + 2) * sizeof(double))) return new_reference(py_none);
+    if (s->py_step) decref(s->py_step);
+    if (s->py_refresh) decref(s->py_refresh);
+    s->py_step = new_reference(step);
+    s->py_refresh = new_reference(refresh);
+    s->attached = 1;
+    return memoryview_from_memory((char *)s->values, n, PyBUF_WRITE);
+}
+
+static void shim_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
+                        fmi2String category, fmi2String message, ...);
+
+/* log(status, category, message): to the host's logger of the instance this thread calls directly; False
+ * when there is none (the slave then queues the message for pythonfmu to pass on) */
+static PyObject *shim_log(PyObject *self, PyObject *args)
+{
+    (void)self;
+    int status;
+    const char *category, *message;
+    if (!parse_tuple(args, "iss", &status, &category, &message)) return NULL;
+    ShimComponent *s = calling;
+    if (!s) return new_reference(py_false);
+    shim_logger(s, s->instance_name, (fmi2Status)status, category, "%s", message);
+    return new_reference(py_true);
+}
+
+static PyMethodDef shim_methods[] = {
+    {"attach", shim_attach, METH_VARARGS, "attach(nbytes, step, refresh): the value buffer of the FMU instance "
+                                          "being constructed, or None."},
+    {"log", shim_log, METH_VARARGS, "log(status, category, message): to the host's logger, if a call is direct."},
+    {NULL, NULL, 0, NULL},
+};
+static struct PyModuleDef shim_module = {
+    PyModuleDef_HEAD_INIT, "_supercav_shim", "The FMU's native shim: the instances' value buffers.", -1,
+    shim_methods, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__supercav_shim(void)
+{
+    ModuleCreateFn create = (ModuleCreateFn)dlsym(RTLD_DEFAULT, "PyModule_Create2");
+    memoryview_from_memory = (MemoryViewFromMemoryFn)dlsym(RTLD_DEFAULT, "PyMemoryView_FromMemory");
+    as_ssize = (AsSsizeFn)dlsym(RTLD_DEFAULT, "PyLong_AsSsize_t");
+    incref = (RefFn)dlsym(RTLD_DEFAULT, "Py_IncRef");
+    decref = (RefFn)dlsym(RTLD_DEFAULT, "Py_DecRef");
+    parse_tuple = (ParseTupleFn)dlsym(RTLD_DEFAULT, "PyArg_ParseTuple");
+    call_function = (CallFunctionFn)dlsym(RTLD_DEFAULT, "PyObject_CallFunction");
+    call_no_args = (CallNoArgsFn)dlsym(RTLD_DEFAULT, "PyObject_CallNoArgs");
+    is_true = (IsTrueFn)dlsym(RTLD_DEFAULT, "PyObject_IsTrue");
+    err_clear = (ErrClearFn)dlsym(RTLD_DEFAULT, "PyErr_Clear");
+    py_none = (PyObject *)dlsym(RTLD_DEFAULT, "_Py_NoneStruct");
+    py_true = (PyObject *)dlsym(RTLD_DEFAULT, "_Py_TrueStruct");
+    py_false = (PyObject *)dlsym(RTLD_DEFAULT, "_Py_FalseStruct");
+    if (!create || !memoryview_from_memory || !as_ssize || !incref || !decref || !parse_tuple || !call_function ||
+        !call_no_args || !is_true || !err_clear || !py_none || !py_true || !py_false)
+        return NULL;
+    return create(&shim_module, PYTHON_API_VERSION);
+}
+
+/* Each thread that calls into the slave gets a thread state that stays: pythonfmu takes the GIL with
+ * PyGILState_Ensure on every call, which on a thread without a state creates one and deletes it again on
+ * release.  A thread that holds the GIL already (a Python host calling without releasing it) is left alone. */
+typedef int (*GILCheckFn)(void);
+typedef PyGILState_STATE (*GILEnsureFn)(void);
+typedef void (*GILReleaseFn)(PyGILState_STATE);
+typedef PyThreadState *(*SaveThreadFn)(void);
+static GILCheckFn gil_check = NULL;
+static GILEnsureFn gil_ensure = NULL;
+static GILReleaseFn gil_release = NULL;
+static SaveThreadFn save_thread_fn = NULL;
+static __thread int thread_state_kept = 0;
+
+static void keep_thread_state(void)
+{
+    if (thread_state_kept || !gil_check || !gil_ensure || !save_thread_fn) return;
+    thread_state_kept = 1;
+    if (gil_check()) return;
+    gil_ensure();     /* creates this thread's state (or takes the existing one) and the GIL */
+    save_thread_fn(); /* releases the GIL; the state's use count stays above zero, so it is never deleted */
+}
+
 static int load_real_library(void)
 {
     pthread_mutex_lock(&load_lock);
@@ -193,6 +404,11 @@ static int load_real_library(void)
                 FMI2_FUNCTIONS(RESOLVE)
                 real_finalize = (void (*)(void))dlsym(h, "finalizePythonInterpreter");
                 if (real_finalize) atexit(release_export_library_state);
+                gil_check = (GILCheckFn)dlsym(RTLD_DEFAULT, "PyGILState_Check");
+                gil_ensure = (GILEnsureFn)dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
+                gil_release = (GILReleaseFn)dlsym(RTLD_DEFAULT, "PyGILState_Release");
+                save_thread_fn = (SaveThreadFn)dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
+                load_variables();
                 if (ok) loaded = 1;
                 else snprintf(load_error, sizeof load_error, "%s lacks FMI 2 functions", path);
             }
@@ -247,6 +463,7 @@ static fmi2Status checked(ShimComponent *s, fmi2Status status)
 #define FORWARD(c, call)                                   \
     do {                                                   \
         if (!(c)) return fmi2Error;                        \
+        keep_thread_state();                               \
         S(c)->error_logged = 0;                            \
         fmi2Status st_ = call;                             \
         return checked(S(c), st_);                         \
@@ -275,10 +492,16 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     s->wrapped.componentEnvironment = s;
     s->instance_name = strdup(instanceName ? instanceName : "");
     s->logging_on = loggingOn == fmi2True;
-    /* the slave always logs to the shim, which filters by category */
+    if (n_variables) s->values = (double *)calloc(n_variables + 2, sizeof(double));
+    keep_thread_state();
+    /* the slave always logs to the shim, which filters by category; while it is constructed it may take the
+       value buffer */
+    attaching = s;
     s->inner = real_fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &s->wrapped, visible,
                                     fmi2True);
+    attaching = NULL;
     if (!s->inner) {
+        free(s->values);
         free(s->instance_name);
         free(s);
         return NULL;
@@ -297,8 +520,11 @@ static void free_categories(ShimComponent *s)
 FMI2_Export void fmi2FreeInstance(fmi2Component c)
 {
     if (!c) return;
+    keep_thread_state();
+    release_slave_methods(S(c));
     real_fmi2FreeInstance(S(c)->inner);
     free_categories(S(c));
+    free(S(c)->values);
     free(S(c)->instance_name);
     free(c);
 }
@@ -336,21 +562,227 @@ FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 }
 
 FMI2_Export fmi2Status fmi2Terminate(fmi2Component c) { FORWARD(c, real_fmi2Terminate(S(c)->inner)); }
-FMI2_Export fmi2Status fmi2Reset(fmi2Component c) { FORWARD(c, real_fmi2Reset(S(c)->inner)); }
+FMI2_Export fmi2Status fmi2Reset(fmi2Component c)
+{
+    if (!c) return fmi2Error;
+    /* pythonfmu constructs the slave again: it takes the buffer again and writes the start values into it */
+    ShimComponent *s = S(c);
+    s->attached = 0;
+    keep_thread_state();
+    release_slave_methods(s);
+    attaching = s;
+    keep_thread_state();
+    s->error_logged = 0;
+    fmi2Status st = real_fmi2Reset(s->inner);
+    attaching = NULL;
+    return checked(s, st);
+}
 
-#define GETSET(name, type)                                                                             \
-    FMI2_Export fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, type value[]) \
-    {                                                                                                  \
-        FORWARD(c, real_##name(S(c)->inner, vr, nvr, value));                                          \
+/* ---- fmi2Get* and fmi2Set* from the value buffer ---------------------------------------------------------- */
+static void shim_error(ShimComponent *s, const char *fmt, ...)
+{
+    char text[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    shim_logger(s, s->instance_name, fmi2Error, "logStatusError", "%s", text);
+}
+
+/* call the slave's step(t, h) or refresh() directly, with the GIL; 1 if it returned true */
+static int call_slave(ShimComponent *s, PyObject *fn, int with_time, double t, double h)
+{
+    keep_thread_state();
+    PyGILState_STATE gil = gil_ensure();
+    ShimComponent *outer = calling;
+    calling = s;
+    PyObject *r = with_time ? call_function(fn, "dd", t, h) : call_no_args(fn);
+    calling = outer;
+    int ok = 0;
+    if (r) {
+        ok = with_time ? is_true(r) > 0 : 1;
+        decref(r);
+    } else {
+        err_clear();
+        shim_error(s, "the slave raised an exception (it must report errors, not raise them)");
     }
-GETSET(fmi2GetReal, fmi2Real)
-GETSET(fmi2GetInteger, fmi2Integer)
-GETSET(fmi2GetBoolean, fmi2Boolean)
-GETSET(fmi2GetString, fmi2String)
-GETSET(fmi2SetReal, const fmi2Real)
-GETSET(fmi2SetInteger, const fmi2Integer)
-GETSET(fmi2SetBoolean, const fmi2Boolean)
-GETSET(fmi2SetString, const fmi2String)
+    gil_release(gil);
+    return ok;
+}
+
+static void release_slave_methods(ShimComponent *s)
+{
+    if (!s->py_step && !s->py_refresh) return;
+    PyGILState_STATE gil = gil_ensure();
+    if (s->py_step) decref(s->py_step);
+    if (s->py_refresh) decref(s->py_refresh);
+    s->py_step = s->py_refresh = NULL;
+    gil_release(gil);
+}
+
+static const char *TYPE_NAMES[] = {"Real", "Integer", "Boolean"};
+
+/* the variable vr of the given type, or NULL with the error logged */
+static const Variable *variable(ShimComponent *s, const char *function, fmi2ValueReference vr, int type)
+{
+    if (vr >= n_variables) {
+        shim_error(s, "%s: unknown value reference %u", function, vr);
+        return NULL;
+    }
+    const Variable *v = &variables[vr];
+    if (v->type != type) {
+        shim_error(s, "%s: %s (value reference %u) is a %s, not a %s", function, v->name, vr, TYPE_NAMES[v->type],
+                   TYPE_NAMES[type]);
+        return NULL;
+    }
+    return v;
+}
+
+/* x as Python's repr writes it: the shortest text that reads back as x */
+static void real_text(double x, char *out, size_t n)
+{
+    if (x != x) snprintf(out, n, "nan");
+    else if (x == INFINITY) snprintf(out, n, "inf");
+    else if (x == -INFINITY) snprintf(out, n, "-inf");
+    else {
+        for (int digits = 1; digits <= 17; ++digits) {
+            snprintf(out, n, "%.*g", digits, x);
+            if (strtod(out, NULL) == x) break;
+        }
+    }
+}
+
+/* the slave's checks of a value (fmi/slave.py _set_parameter, _set_input; model/specs.py ParameterSpec.check):
+   1 and the value stored, or 0 with the error logged and the previous value kept */
+static int set_value(ShimComponent *s, fmi2ValueReference vr, const Variable *v, double x)
+{
+    const int mode = MODE_SLOT(s);
+    char reason[160] = "", text[40];
+#define VALUE_TEXT() (v->type == TYPE_REAL ? real_text(x, text, sizeof text) : (void)snprintf(text, sizeof text, "%.0f", x))
+    if (v->causality == CAUSALITY_OUTPUT) {
+        VALUE_TEXT();
+        shim_error(s, "output %s cannot be set; value %s not applied", v->name, text);
+        return 0;
+    }
+    if (v->causality == CAUSALITY_PARAMETER && (mode == MODE_STEP || mode == MODE_ERROR)) {
+        VALUE_TEXT();
+        shim_error(s, "parameter %s is fixed after initialisation; value %s not applied", v->name, text);
+        return 0;
+    }
+    if (v->type == TYPE_BOOLEAN && x != 0.0 && x != 1.0) {
+        snprintf(reason, sizeof reason, "expected a boolean");
+    } else if (x != x) {
+        snprintf(reason, sizeof reason, v->causality == CAUSALITY_INPUT ? "not finite" : "NaN is not allowed");
+    } else if ((x == INFINITY && !v->allow_inf) || x == -INFINITY) {
+        snprintf(reason, sizeof reason, v->causality == CAUSALITY_INPUT ? "not finite" : "must be finite");
+    } else if (v->has_min && (x < v->min || (v->min_exclusive && x == v->min))) {
+        snprintf(reason, sizeof reason, "must be %s %g", v->min_exclusive ? ">" : ">=", v->min);
+    } else if (v->has_max && x > v->max) {
+        snprintf(reason, sizeof reason, "must be <= %g", v->max);
+    }
+    if (*reason) {
+        VALUE_TEXT();
+        if (v->causality == CAUSALITY_INPUT)
+            shim_error(s, "input %s = %s: %s; the previous value %.17g is kept", v->name, text, reason, s->values[vr]);
+        else
+            shim_error(s, "parameter %s = %s: %s; value not applied", v->name, text, reason);
+        return 0;
+    }
+#undef VALUE_TEXT
+    s->values[vr] = x;
+    /* outputs follow the inputs (and, before the first step, the parameters) until they are computed again */
+    if (mode != MODE_STEP || !block_sampled) STALE_SLOT(s) = 1.0;
+    return 1;
+}
+
+#define FAST(c) ((c) && S(c)->attached && S(c)->values)
+
+FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
+{
+    if (!FAST(c)) FORWARD(c, real_fmi2SetReal(S(c)->inner, vr, nvr, value));
+    ShimComponent *s = S(c);
+    fmi2Status status = fmi2OK;
+    for (size_t i = 0; i < nvr; ++i) {
+        const Variable *v = variable(s, "fmi2SetReal", vr[i], TYPE_REAL);
+        if (!v || !set_value(s, vr[i], v, value[i])) status = fmi2Error;
+    }
+    return status;
+}
+
+FMI2_Export fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                      const fmi2Integer value[])
+{
+    if (!FAST(c)) FORWARD(c, real_fmi2SetInteger(S(c)->inner, vr, nvr, value));
+    ShimComponent *s = S(c);
+    fmi2Status status = fmi2OK;
+    for (size_t i = 0; i < nvr; ++i) {
+        const Variable *v = variable(s, "fmi2SetInteger", vr[i], TYPE_INTEGER);
+        if (!v || !set_value(s, vr[i], v, (double)value[i])) status = fmi2Error;
+    }
+    return status;
+}
+
+FMI2_Export fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                      const fmi2Boolean value[])
+{
+    if (!FAST(c)) FORWARD(c, real_fmi2SetBoolean(S(c)->inner, vr, nvr, value));
+    ShimComponent *s = S(c);
+    fmi2Status status = fmi2OK;
+    for (size_t i = 0; i < nvr; ++i) {
+        const Variable *v = variable(s, "fmi2SetBoolean", vr[i], TYPE_BOOLEAN);
+        if (!v || !set_value(s, vr[i], v, (double)value[i])) status = fmi2Error;
+    }
+    return status;
+}
+
+/* 1 when the buffer holds the value of every requested variable of the type; 0 when an output among them
+   may be stale, so that the slave must compute the outputs first; -1 on an unknown or mistyped reference */
+static int buffer_is_current(ShimComponent *s, const char *function, const fmi2ValueReference vr[], size_t nvr,
+                             int type)
+{
+    const int mode = MODE_SLOT(s);
+    const int stale = STALE_SLOT(s) != 0.0 && mode != MODE_ERROR;
+    int current = 1;
+    for (size_t i = 0; i < nvr; ++i) {
+        const Variable *v = variable(s, function, vr[i], type);
+        if (!v) return -1;
+        if (stale && v->causality == CAUSALITY_OUTPUT && (mode != MODE_STEP || (!block_sampled && v->feedthrough)))
+            current = 0;
+    }
+    return current;
+}
+
+#define FAST_GET(name, type_code, ctype, convert)                                                          \
+    FMI2_Export fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, ctype value[])  \
+    {                                                                                                      \
+        if (!FAST(c)) FORWARD(c, real_##name(S(c)->inner, vr, nvr, value));                                \
+        ShimComponent *s = S(c);                                                                           \
+        const int current = buffer_is_current(s, #name, vr, nvr, type_code);                               \
+        if (current < 0) return fmi2Error;                                                                 \
+        if (!current) {                                                                                    \
+            s->error_logged = 0;                                                                           \
+            call_slave(s, s->py_refresh, 0, 0.0, 0.0);                                                     \
+            if (s->error_logged) return fmi2Error;                                                         \
+        }                                                                                                  \
+        for (size_t i = 0; i < nvr; ++i) value[i] = convert(s->values[vr[i]]);                             \
+        return fmi2OK;                                                                                     \
+    }
+#define AS_REAL(x) (x)
+#define AS_INTEGER(x) ((fmi2Integer)(x))
+#define AS_BOOLEAN(x) ((x) != 0.0 ? fmi2True : fmi2False)
+FAST_GET(fmi2GetReal, TYPE_REAL, fmi2Real, AS_REAL)
+FAST_GET(fmi2GetInteger, TYPE_INTEGER, fmi2Integer, AS_INTEGER)
+FAST_GET(fmi2GetBoolean, TYPE_BOOLEAN, fmi2Boolean, AS_BOOLEAN)
+
+FMI2_Export fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+{
+    FORWARD(c, real_fmi2GetString(S(c)->inner, vr, nvr, value));
+}
+FMI2_Export fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                     const fmi2String value[])
+{
+    FORWARD(c, real_fmi2SetString(S(c)->inner, vr, nvr, value));
+}
 
 FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
@@ -397,6 +829,12 @@ FMI2_Export fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2V
 FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                                   fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
+    if (FAST(c) && S(c)->py_step) {
+        ShimComponent *s = S(c);
+        s->error_logged = 0;
+        int ok = call_slave(s, s->py_step, 1, currentCommunicationPoint, communicationStepSize);
+        return ok && !s->error_logged ? fmi2OK : fmi2Error;
+    }
     FORWARD(c, real_fmi2DoStep(S(c)->inner, currentCommunicationPoint, communicationStepSize,
                                noSetFMUStatePriorToCurrentPoint));
 }
