@@ -132,26 +132,35 @@ class _Instance:
             self.ff_pos = ff
             self.ff_vr = (ctypes.c_uint * max(1, self.n_ff))(*[self.out_vr[i] for i in ff])
             self.ff_val = (ctypes.c_double * max(1, self.n_ff))()
-        # the shared library's functions themselves (argument types set by fmpy), without fmpy's Python
-        # wrapper: the status is checked here
-        self._set = f.dll.fmi2SetReal
-        self._get = f.dll.fmi2GetReal
-        self._get_bool = f.dll.fmi2GetBoolean
-        self._step = f.dll.fmi2DoStep
+        # the per-step calls go to the shared library's functions themselves, without fmpy's Python wrapper and
+        # without ctypes' argument conversion (half the cost of a call): every argument is passed as a ctypes
+        # object of exactly the C type, and the status is checked here
+        self._set, self._get, self._get_bool, self._step = (
+            _raw_function(getattr(f.dll, name)) for name in ("fmi2SetReal", "fmi2GetReal", "fmi2GetBoolean",
+                                                               "fmi2DoStep"))
+        self.c_arg = ctypes.c_void_p(self.c)
+        self.n_in_arg, self.n_out_arg, self.n_bool_arg, self.n_ff_arg = (
+            ctypes.c_size_t(n) for n in (self.n_in, self.n_out, self.n_bool, self.n_ff))
+
+    def pull(self) -> None:
+        """Copy the connected outputs (as last read) into the input buffer."""
+        in_val = self.in_val
+        for out_val, si, ti in self.sources:
+            in_val[ti] = out_val[si]
 
     def set_inputs(self) -> None:
         if self.n_in:
-            status = self._set(self.c, self.in_vr, self.n_in, self.in_val)
+            status = self._set(self.c_arg, self.in_vr, self.n_in_arg, self.in_val)
             if status != FMI2_OK:
                 check_status(status, self.name, "fmi2SetReal")
 
     def read_outputs(self) -> None:
         if self.n_out:
-            status = self._get(self.c, self.out_vr, self.n_out, self.out_val)
+            status = self._get(self.c_arg, self.out_vr, self.n_out_arg, self.out_val)
             if status != FMI2_OK:
                 check_status(status, self.name, "fmi2GetReal")
         if self.n_bool:
-            status = self._get_bool(self.c, self.bool_vr, self.n_bool, self.bool_val)
+            status = self._get_bool(self.c_arg, self.bool_vr, self.n_bool_arg, self.bool_val)
             if status != FMI2_OK:
                 check_status(status, self.name, "fmi2GetBoolean")
 
@@ -164,7 +173,7 @@ class _Instance:
         """Record the values at the start of the step (call after the inputs are set, before doStep)."""
         self.record_latest()
         if self.n_ff:
-            status = self._get(self.c, self.ff_vr, self.n_ff, self.ff_val)
+            status = self._get(self.c_arg, self.ff_vr, self.n_ff_arg, self.ff_val)
             if status != FMI2_OK:
                 check_status(status, self.name, "fmi2GetReal")
             rec, val = self.rec_val, self.ff_val
@@ -176,10 +185,18 @@ class _Instance:
         feedthrough outputs, doStep."""
         return (self.n_in > 0) + (self.n_out > 0) + (self.n_bool > 0) + (self.n_ff > 0) + 1
 
-    def do_step(self, t: float, h: float) -> None:
-        status = self._step(self.c, t, h, 1)
+    def do_step(self, t: ctypes.c_double, h: ctypes.c_double) -> None:
+        status = self._step(self.c_arg, t, h, _FMI2_TRUE)
         if status != FMI2_OK:
-            check_status(status, self.name, "fmi2DoStep", f"({t:.17g}, {h:.17g})")
+            check_status(status, self.name, "fmi2DoStep", f"({t.value:.17g}, {h.value:.17g})")
+
+
+_FMI2_TRUE = ctypes.c_int(1)
+
+
+def _raw_function(function):
+    """The C function behind a ctypes function, callable without argument conversion (int status)."""
+    return ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(function, ctypes.c_void_p).value)
 
 
 def run_system(system: System, start: float, stop: float, step: float, events: Sequence[float] = (),
@@ -277,7 +294,8 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
     # connection copy plan: (source instance, index in its output buffer, target instance, index in input buffer)
     plan = [(insts[c.source], reads[c.source].index(c.output), insts[c.target], i)
             for n in insts for i, c in enumerate(cn for cn in system.connections if cn.target == n)]
-    by_target = {n: [p for p in plan if p[2] is insts[n]] for n in insts}
+    for n, inst in insts.items():
+        inst.sources = [(src.out_val, si, ti) for src, si, target, ti in plan if target is inst]
     # recording: each step appends a copy of every recording buffer (bytes, the cheapest copy from Python);
     # the columns are picked out of them once at the end
     recorders = []   # (history list, buffer as bytes, dtype, buffer positions, column positions)
@@ -289,10 +307,6 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
             if pairs:
                 recorders.append(([], memoryview(buf).cast("B"), dtype, [p[0] for p in pairs], [p[1] for p in pairs]))
     record_appends = [(history.append, view) for history, view, *_ in recorders]
-
-    def pull(inst: _Instance) -> None:
-        for src, si, _, ti in by_target[inst.name]:
-            inst.in_val[ti] = src.out_val[si]
 
     def store_row() -> None:
         for append, view in record_appends:
@@ -308,7 +322,7 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
         for inst in order:
             inst.read_outputs()
         for inst in order:
-            pull(inst)
+            inst.pull()
             inst.set_inputs()
     for inst in order:
         inst.call("fmi2ExitInitializationMode")
@@ -322,7 +336,7 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
         t = grid[k]
         h = grid[k + 1] - t
         try:
-            step_fn(order, continuous, pull, t, h)
+            step_fn(order, continuous, ctypes.c_double(t), ctypes.c_double(h))
         except Exception as e:
             raise CosimError(f"step at t = {t:g} failed: {e}") from None
         store_row()
@@ -343,12 +357,12 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
     return Trajectory(["time"] + record, data)
 
 
-def _gauss_seidel_step(order, continuous, pull, t, h):
+def _gauss_seidel_step(order, continuous, t, h):
     # in order: inputs from the latest outputs, then the step.  A continuous component is read before its
     # step (its value at t, feedthrough included) for the record, and after it for the components downstream;
     # a sampled one is read after its step (the value it holds from t).
     for inst in order:
-        pull(inst)
+        inst.pull()
         inst.set_inputs()
         if not inst.sampled:
             inst.keep_for_record()
@@ -356,10 +370,10 @@ def _gauss_seidel_step(order, continuous, pull, t, h):
         inst.read_outputs()
 
 
-def _jacobi_step(order, continuous, pull, t, h):
+def _jacobi_step(order, continuous, t, h):
     # every component on the outputs of the previous communication point
     for inst in order:
-        pull(inst)
+        inst.pull()
     for inst in order:
         inst.set_inputs()
     for inst in continuous:

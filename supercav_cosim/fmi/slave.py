@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 import sys
 from pathlib import Path
 from typing import Any
@@ -135,11 +136,14 @@ class BlockSlave(Fmi2Slave):
                 nested=False)
         self._out_hi = n = len(self.vars)
         self._mode_slot, self._stale_slot = n, n + 1
+        # outputs, then the stale flag (0), written into the buffer in one call
+        self._pack_outputs = struct.Struct(f"{n - self._out_lo}d").pack_into
         self._buf, self._shim = _shared_buffer(kwargs.get("resources"), type(self).__name__, n + 2, self.do_step,
                                                self._current_outputs)
         starts = [s.default for s in block.PARAMETERS] + [s.start for s in block.INPUTS + block.OUTPUTS]
         for vr, start in enumerate(starts):
             self._buf[vr] = float(start)
+        self._bytes = self._buf.cast("B")
         self.model: Block | None = None
         self.start_time = 0.0
         self.time = 0.0
@@ -236,10 +240,8 @@ class BlockSlave(Fmi2Slave):
 
     # ---- outputs -------------------------------------------------------------------------------
     def _write_outputs(self, outputs: tuple) -> None:
-        buf, lo = self._buf, self._out_lo
-        for i, v in enumerate(outputs):
-            buf[lo + i] = v
-        buf[self._stale_slot] = 0.0
+        self._pack_outputs(self._bytes, 8 * self._out_lo, *outputs)
+        self._buf[self._stale_slot] = 0.0
 
     def _current_outputs(self) -> memoryview:
         """The outputs now, computed and written to the buffer when they may be stale (the one place that
@@ -274,30 +276,31 @@ class BlockSlave(Fmi2Slave):
         self._guard("fmi2ExitInitializationMode", finish)
 
     def do_step(self, current_time, step_size):
-        t, h = float(current_time), float(step_size)
-        if self.mode != "step":
+        t, h, now = float(current_time), float(step_size), self.time
+        if self._buf[self._mode_slot] != 2.0:  # MODES.index("step"), read on every step
             self.error(f"fmi2DoStep at t = {t!r}: the instance is not initialised or is in an error state",
                        fatal_to_instance=self.mode == "error")
             return False
-        if not abs(t - self.time) <= TIME_RELATIVE_TOLERANCE * max(1.0, abs(self.time)):
-            self.error(f"fmi2DoStep: expected currentCommunicationPoint = {self.time!r} but was {t!r}")
+        if not abs(t - now) <= TIME_RELATIVE_TOLERANCE * (abs(now) if abs(now) > 1.0 else 1.0):
+            self.error(f"fmi2DoStep: expected currentCommunicationPoint = {now!r} but was {t!r}")
             return False
-        if not (math.isfinite(h) and h > 0.0):
+        if not (h > 0.0 and h < math.inf):
             self.error(f"fmi2DoStep at t = {t!r}: communicationStepSize must be finite and > 0 but was {h!r}")
             return False
-        return bool(self._guard(f"fmi2DoStep at t = {t!r}", self._step, t, h))
-
-    def _step(self, t: float, h: float) -> bool:
-        model = self.model
-        inputs = self._inputs()
-        if self.block.SAMPLED:
-            held = model.outputs(inputs, t)
-            model.advance(inputs, t, h)
-        else:
-            model.advance(inputs, t, h)
-            held = model.outputs(inputs, t + h)
-        self.time = t + h
-        self._write_outputs(held)
+        try:
+            model = self.model
+            inputs = tuple(self._buf[self._in_lo:self._in_hi])
+            if self.block.SAMPLED:
+                held = model.outputs(inputs, t)
+                model.advance(inputs, t, h)
+            else:
+                model.advance(inputs, t, h)
+                held = model.outputs(inputs, t + h)
+            self.time = t + h
+            self._write_outputs(held)
+        except Exception as e:  # noqa: BLE001 - nothing may escape to pythonfmu (it would be fmi2Fatal)
+            self.error(f"fmi2DoStep at t = {t!r} failed: {type(e).__name__}: {e}", fatal_to_instance=True)
+            return False
         return True
 
     # ---- FMU state -----------------------------------------------------------------------------
