@@ -1,27 +1,41 @@
-"""Benchmark: the paper fault scenario (20 s at h = 1 ms, 20,000 communication steps) through the FMU
-co-simulation (fmpy master, Gauss-Seidel) and through the monolithic engine, in one process.
+"""Benchmark: the paper fault scenario (20 s at h = 1 ms, 20,000 communication steps) through every engine, side
+by side in one run, and the cost of single FMI calls in a C host.
 
-    python benchmarks/bench_cosim.py [--repeat N] [--law ftc|backstepping]
+    python benchmarks/bench_cosim.py [--repeat N] [--law ftc|backstepping] [--stop S] [--skip-external]
 
-Prints wall times, microseconds per step, FMI calls per step and the ratio.  Targets (issue 4): co-simulation
-<= 1.5 x monolithic, monolithic <= 40 us per step.  The best of N repeats is reported for each engine (the
-machine has two cores and other work on it; the best run is the least disturbed one).
+Engines: the monolithic engine (the blocks in-process, no FMI); the project's fmpy master, Gauss-Seidel and
+Jacobi; DNV libcosim (libcosimpy) and Ecos (ecospy) on build/SupercavLoop.ssp; FMPy's own simulate_ssp on the
+same file.  Each is timed as the best of N runs (the machine has two cores and other work on it; the best run
+is the least disturbed one) and printed per step and as a ratio to the monolithic engine.  For the project's
+master the stepping loop alone is also given (without unzipping, loading and initialising the FMUs), which is
+what the ratio targets are about.  Targets (issue 9): Gauss-Seidel stepping <= 2.0 x monolithic; libcosim and
+Ecos <= 4.0 x; an fmi2GetReal of all outputs or fmi2SetReal of all inputs <= 0.2 us in a C host.
+
+The last table splits the Gauss-Seidel step into its parts, measured in this run: each FMU's doStep (the
+model's Python plus the call into it), the C-side set/get calls, and the master's own Python work.
 """
 import argparse
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from supercav_cosim.build import write_system_files  # noqa: E402
+from supercav_cosim.cosim import master  # noqa: E402
 from supercav_cosim.fmus import build_fmus, fmus_are_current  # noqa: E402
 from supercav_cosim.loop import simulate  # noqa: E402
 from supercav_cosim.scenario import load_scenario  # noqa: E402
 
+SCENARIO = ROOT / "scenarios" / "paper_step_faults.toml"
+
 
 def best_of(n, fn):
-    times = []
+    times, out = [], None
     for _ in range(n):
         t0 = time.perf_counter()
         out = fn()
@@ -29,39 +43,161 @@ def best_of(n, fn):
     return min(times), out
 
 
+def run_libcosim(ssp: Path, stop: float):
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    log_output_level(CosimLogLevel.ERROR)  # its default, debug, writes lines to stderr as it runs
+    ex = CosimExecution.from_ssp_file(str(ssp))
+    t0 = time.perf_counter()
+    ex.simulate_until(round(stop * 1e9))
+    return time.perf_counter() - t0
+
+
+def run_ecos(ssp: Path, stop: float, h: float):
+    from ecospy.EcosSimulation import EcosSimulation
+    sim = EcosSimulation(step_size=h, ssp_path=str(ssp))
+    sim.init(0.0, "scenario")
+    t0 = time.perf_counter()
+    sim.step(round(stop / h))
+    elapsed = time.perf_counter() - t0
+    sim.terminate()
+    return elapsed
+
+
+def run_fmpy_ssp(ssp: Path, stop: float, h: float):
+    from fmpy.ssp.simulation import simulate_ssp
+    t0 = time.perf_counter()
+    simulate_ssp(str(ssp), stop_time=stop, step_size=h)
+    return time.perf_counter() - t0
+
+
+def on_one_core(engine: str, stop: float, repeat: int) -> float:
+    """Seconds for ``engine`` (libcosim or ecos) in a process confined to one core: its worker threads then
+    never wait for each other across cores."""
+    r = subprocess.run([sys.executable, __file__, "--one-engine", engine, "--stop", str(stop), "--repeat",
+                        str(repeat)], capture_output=True, text=True, preexec_fn=lambda: os.sched_setaffinity(0, {0}),
+                       timeout=900)
+    if r.returncode != 0:
+        raise SystemExit(f"{engine} on one core failed: {r.stderr[-2000:]}")
+    return float(r.stdout.split()[-1])
+
+
+def c_call_costs(fmu_dir: Path) -> dict:
+    """Microseconds per fmi2SetReal (all inputs), fmi2GetReal (all outputs), fmi2DoStep, per FMU, in a C host."""
+    from fmpy import extract, read_model_description
+    import fmpy
+    exe = Path(tempfile.mkdtemp()) / "fmi_calls"
+    subprocess.run(["gcc", "-O2", f"-I{Path(fmpy.__file__).parent / 'c-code'}", str(ROOT / "benchmarks" / "fmi_calls.c"),
+                    "-o", str(exe), "-ldl"], check=True)
+    out = {}
+    for fmu in sorted(fmu_dir.glob("*.fmu")):
+        md = read_model_description(str(fmu))
+        ins = [v.valueReference for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
+        outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        d = extract(str(fmu))
+        r = subprocess.run([str(exe), d, md.coSimulation.modelIdentifier, md.guid, "200000",
+                            ",".join(map(str, ins)), ",".join(map(str, outs))],
+                           capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"}, timeout=300)
+        if r.returncode != 0:
+            raise SystemExit(f"fmi_calls {fmu.name} failed: {r.stderr}")
+        figures = dict(line.split() for line in r.stdout.splitlines())
+        out[md.coSimulation.modelIdentifier] = {k: float(v) for k, v in figures.items()} | {
+            "n_in": len(ins), "n_out": len(outs)}
+    return out
+
+
+def gauss_seidel_breakdown(scenario, law, fmu_dir, steps):
+    """Per step of the Gauss-Seidel loop, microseconds in each kind of master method (timed around each call,
+    so each figure includes about 0.1 us of the timer itself)."""
+    acc, count = {}, {}
+    originals = {}
+    for name in ("pull", "set_inputs", "keep_for_record", "do_step", "read_outputs"):
+        originals[name] = orig = getattr(master._Instance, name)
+
+        def timed(self, *a, _orig=orig, _name=name):
+            t0 = time.perf_counter()
+            r = _orig(self, *a)
+            key = (self.name, _name)
+            acc[key] = acc.get(key, 0.0) + time.perf_counter() - t0
+            return r
+        setattr(master._Instance, name, timed)
+    stats = {}
+    try:
+        simulate(scenario, law, "cosim", fmu_dir=fmu_dir, stats=stats)
+    finally:
+        for name, orig in originals.items():
+            setattr(master._Instance, name, orig)
+    per_step = {k: 1e6 * v / steps for k, v in acc.items()}
+    return per_step, 1e6 * stats["loop_s"] / steps
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--law", default="ftc", choices=("ftc", "backstepping"))
+    p.add_argument("--stop", type=float, default=20.0, help="simulated seconds (default 20)")
+    p.add_argument("--skip-external", action="store_true", help="only the project's engines")
+    p.add_argument("--one-engine", choices=("libcosim", "ecos"), help=argparse.SUPPRESS)
     args = p.parse_args()
     fmu_dir = ROOT / "build"
+    ssp = fmu_dir / "SupercavLoop.ssp"
+    if args.one_engine:  # a child of on_one_core: the best time only
+        run = {"libcosim": lambda: run_libcosim(ssp, args.stop), "ecos": lambda: run_ecos(ssp, args.stop, 1e-3)}
+        print(min(run[args.one_engine]() for _ in range(args.repeat)))
+        return
     if not fmus_are_current(fmu_dir):
         build_fmus(fmu_dir)
-    s = load_scenario(ROOT / "scenarios" / "paper_step_faults.toml")
+    ssp, _ = write_system_files(fmu_dir, SCENARIO, args.law)
+    s = load_scenario(SCENARIO, [f"simulation.stop={args.stop}"])
     steps = round((s.stop - s.start) / s.step)
+
     t_mono, mono = best_of(args.repeat, lambda: simulate(s, args.law, "monolithic"))
-    loops = []
+    rows = [("monolithic (blocks in-process)", t_mono, None)]
+    for coupling in ("gauss-seidel", "jacobi"):
+        loops = []
 
-    def cosim():
-        stats = {}
-        out = simulate(s, args.law, "cosim", fmu_dir=fmu_dir, stats=stats)
-        loops.append(stats)
-        return out
+        def cosim():
+            stats = {}
+            out = simulate(s, args.law, "cosim", coupling=coupling, fmu_dir=fmu_dir, stats=stats)
+            loops.append(stats["loop_s"])
+            return out
+        t, out = best_of(args.repeat, cosim)
+        if coupling == "gauss-seidel":
+            identical = bool((out.data == mono.data).all())
+        rows.append((f"project master, {coupling}", t, min(loops)))
+    if not args.skip_external:
+        rows.append(("libcosim on SupercavLoop.ssp", min(run_libcosim(ssp, args.stop) for _ in range(args.repeat)),
+                     None))
+        rows.append(("  the same on one core", on_one_core("libcosim", args.stop, args.repeat), None))
+        rows.append(("Ecos on SupercavLoop.ssp", min(run_ecos(ssp, args.stop, s.step) for _ in range(args.repeat)),
+                     None))
+        rows.append(("  the same on one core", on_one_core("ecos", args.stop, args.repeat), None))
+        rows.append(("FMPy simulate_ssp", min(run_fmpy_ssp(ssp, args.stop, s.step) for _ in range(args.repeat)), None))
 
-    t_co, co = best_of(args.repeat, cosim)
-    stats = min(loops, key=lambda st: st["loop_s"])
-    same = bool((co.data == mono.data).all())
-    print(f"scenario           paper_step_faults, law {args.law}, {steps} steps of {s.step:g} s")
-    print(f"monolithic         {t_mono:8.3f} s   {1e6 * t_mono / steps:7.1f} us/step   (target <= 40 us/step)")
-    print(f"co-simulation (GS) {t_co:8.3f} s   {1e6 * t_co / steps:7.1f} us/step   "
-          f"{stats['fmi_calls_per_step']:.0f} FMI calls/step (3 FMUs)")
-    print(f"  of which stepping {stats['loop_s']:7.3f} s   {1e6 * stats['loop_s'] / steps:7.1f} us/step   "
-          f"(the rest: unzipping, loading, instantiating and initialising the three FMUs)")
-    print(f"ratio cosim/mono   {t_co / t_mono:8.2f}        (target <= 1.5); stepping only: "
-          f"{stats['loop_s'] / t_mono:.2f}")
-    print(f"FMI overhead       {1e6 * (t_co - t_mono) / steps:7.1f} us/step, "
-          f"{1e6 * (t_co - t_mono) / steps / stats['fmi_calls_per_step']:.2f} us per FMI call")
-    print(f"results identical  {same}")
+    print(f"paper_step_faults, law {args.law}, {steps} steps of {s.step:g} s, best of {args.repeat}")
+    print(f"{'engine':34s} {'wall s':>8s} {'us/step':>8s} {'ratio':>6s}   {'stepping only':>14s}")
+    for name, t, loop in rows:
+        extra = f"{1e6 * loop / steps:8.1f} us {loop / t_mono:5.2f} x" if loop else ""
+        print(f"{name:34s} {t:8.3f} {1e6 * t / steps:8.1f} {t / t_mono:6.2f}   {extra}")
+    print(f"Gauss-Seidel results identical to the monolithic engine: {identical}")
+    print("targets: Gauss-Seidel stepping <= 2.0 x; libcosim, Ecos <= 4.0 x (libcosim, Ecos and FMPy are timed for "
+          "stepping only; the project's wall time includes loading the FMUs)")
+
+    print("\nFMI calls in a C host (us per call; set = all inputs, get = all outputs; target <= 0.2 us)")
+    for model, f in c_call_costs(fmu_dir).items():
+        print(f"  {model:24s} set {f['set']:6.3f} ({f['n_in']} values)  get {f['get']:6.3f} ({f['n_out']} values)"
+              f"  doStep {f['step']:6.2f}")
+
+    per_step, loop_us = gauss_seidel_breakdown(s, args.law, fmu_dir, steps)
+    print(f"\nWhere a Gauss-Seidel step goes (us per step, each call timed: the loop took {loop_us:.1f} us a step "
+          f"so, against {1e6 * rows[1][2] / steps:.1f} untimed)")
+    kinds = {}
+    for (inst, kind), us in sorted(per_step.items()):
+        print(f"  {inst:10s} {kind:16s} {us:6.2f}")
+        kinds[kind] = kinds.get(kind, 0.0) + us
+    timed = sum(per_step.values())
+    print(f"  {'all FMI calls and copies':27s} {timed:6.2f}; the master's loop around them {loop_us - timed:6.2f}; "
+          f"the monolithic step {1e6 * t_mono / steps:.2f}")
 
 
 if __name__ == "__main__":

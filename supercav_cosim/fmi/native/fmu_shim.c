@@ -31,6 +31,7 @@
 #include <limits.h>
 #include <math.h>
 #include <pthread.h>
+#include <sched.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -590,10 +591,61 @@ static void shim_error(ShimComponent *s, const char *fmt, ...)
 }
 
 /* call the slave's step(t, h) or refresh() directly, with the GIL; 1 if it returned true */
+/* The Python gate: one flag per process, shared by every FMU's shim through the sys module (set up under the
+ * GIL, so once), that a thread takes before it asks for the GIL for a direct call and drops after.  A host
+ * that steps FMUs from several worker threads (libcosim, Ecos) otherwise has them queue on the GIL itself,
+ * where a waiting thread sleeps and is woken by the one that drops it: on two cores that costs tens of
+ * microseconds a step, more than the calls.  Spinning on the gate instead, the next thread finds the GIL free.
+ * The gate only orders the threads that use it; the GIL is still what makes the calls safe, and a thread that
+ * already holds the GIL never waits on the gate (it could be the one the gate's holder waits for). */
+typedef PyObject *(*SysGetFn)(const char *);
+typedef int (*SysSetFn)(const char *, PyObject *);
+typedef PyObject *(*CapsuleNewFn)(void *, const char *, void *);
+typedef void *(*CapsuleGetFn)(PyObject *, const char *);
+static volatile int *python_gate = NULL;
+#define GATE_CAPSULE "supercav_cosim.python_gate"
+
+static void find_python_gate(void)
+{   /* with the GIL held */
+    SysGetFn sys_get = (SysGetFn)dlsym(RTLD_DEFAULT, "PySys_GetObject");
+    SysSetFn sys_set = (SysSetFn)dlsym(RTLD_DEFAULT, "PySys_SetObject");
+    CapsuleNewFn capsule_new = (CapsuleNewFn)dlsym(RTLD_DEFAULT, "PyCapsule_New");
+    CapsuleGetFn capsule_get = (CapsuleGetFn)dlsym(RTLD_DEFAULT, "PyCapsule_GetPointer");
+    if (!sys_get || !sys_set || !capsule_new || !capsule_get) return;
+    PyObject *capsule = sys_get("_supercav_python_gate"); /* borrowed */
+    if (capsule) {
+        python_gate = (volatile int *)capsule_get(capsule, GATE_CAPSULE);
+        if (!python_gate) err_clear();
+        return;
+    }
+    int *gate = (int *)calloc(1, sizeof(int)); /* lives as long as the process */
+    capsule = gate ? capsule_new(gate, GATE_CAPSULE, NULL) : NULL;
+    if (capsule && sys_set("_supercav_python_gate", capsule) == 0) python_gate = gate;
+    if (capsule) decref(capsule);
+    if (!python_gate) err_clear();
+}
+
+static int enter_python_gate(void)
+{
+    if (!python_gate || gil_check()) return 0;
+    for (unsigned spins = 0; !__sync_bool_compare_and_swap(python_gate, 0, 1); ++spins) {
+        if (spins > 4000) sched_yield(); /* the holder was descheduled: let it run */
+        else __builtin_ia32_pause();
+    }
+    return 1;
+}
+
+static void leave_python_gate(int entered)
+{
+    if (entered) __sync_lock_release(python_gate);
+}
+
 static int call_slave(ShimComponent *s, PyObject *fn, int with_time, double t, double h)
 {
     keep_thread_state();
+    const int gated = enter_python_gate();
     PyGILState_STATE gil = gil_ensure();
+    if (!python_gate) find_python_gate();
     ShimComponent *outer = calling;
     calling = s;
     PyObject *r = with_time ? call_function(fn, "dd", t, h) : call_no_args(fn);
@@ -607,6 +659,7 @@ static int call_slave(ShimComponent *s, PyObject *fn, int with_time, double t, d
         shim_error(s, "the slave raised an exception (it must report errors, not raise them)");
     }
     gil_release(gil);
+    leave_python_gate(gated);
     return ok;
 }
 
