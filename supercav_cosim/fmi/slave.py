@@ -139,7 +139,7 @@ class BlockSlave(Fmi2Slave):
         # outputs, then the stale flag (0), written into the buffer in one call
         self._pack_outputs = struct.Struct(f"{n - self._out_lo}d").pack_into
         self._buf, self._shim = _shared_buffer(kwargs.get("resources"), type(self).__name__, n + 2, self.do_step,
-                                               self._current_outputs)
+                                               self._refresh_outputs)
         starts = [s.default for s in block.PARAMETERS] + [s.start for s in block.INPUTS + block.OUTPUTS]
         for vr, start in enumerate(starts):
             self._buf[vr] = float(start)
@@ -242,6 +242,16 @@ class BlockSlave(Fmi2Slave):
     def _write_outputs(self, outputs: tuple) -> None:
         self._pack_outputs(self._bytes, 8 * self._out_lo, *outputs)
         self._buf[self._stale_slot] = 0.0
+
+    def _refresh_outputs(self) -> None:
+        """What the shim calls before it answers a get of outputs that may be stale."""
+        if self._buf[self._mode_slot] == 2.0 and not self.block.SAMPLED:  # step mode: the common case, quickly
+            try:
+                self._write_outputs(self.model.outputs(tuple(self._buf[self._in_lo:self._in_hi]), self.time))
+            except Exception as e:  # noqa: BLE001 - nothing may escape to the host
+                self.error(f"computing outputs failed: {type(e).__name__}: {e}", fatal_to_instance=True)
+        else:
+            self._guard("computing outputs", self._current_outputs)
 
     def _current_outputs(self) -> memoryview:
         """The outputs now, computed and written to the buffer when they may be stale (the one place that
