@@ -1,4 +1,5 @@
-"""Build the three FMUs and the system files:  python -m supercav_cosim.build [--out DIR] [--scenario S] [--law L]
+"""Build the three FMUs and the system files:
+python -m supercav_cosim.build [--out DIR] [--scenario S] [--law L] [--runtime bundled|system]
 
 Writes ``SupercavitatingVehicle.fmu``, ``AdaptiveFTCController.fmu``, ``ActuatorFaultInjector.fmu`` (from the slaves
 in ``fmu_src/``, by :mod:`.fmi.build`) and, for one scenario and law, ``SupercavLoop.ssp`` and
@@ -13,6 +14,7 @@ from pathlib import Path
 
 from .cosim.ssp import write_osp_config, write_ssp
 from .fmi.build import BuildError, build_fmu
+from .fmi.runtime import RUNTIMES
 from .fmus import build_fmus, fmus_are_current
 from .loop import loop_system
 from .project import BUILD_DIR, SCENARIO_DIR
@@ -71,13 +73,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", default=str(DEFAULT_SCENARIO), metavar="SCENARIO.toml",
                    help="scenario whose parameters the SSP and OSP files carry (default: paper_step_faults)")
     p.add_argument("--law", default="ftc", help="control law of the system files: ftc (default) or backstepping")
+    p.add_argument("--runtime", choices=RUNTIMES, default="bundled",
+                   help="bundled (default): each FMU carries its Python runtime and runs on any Linux x86-64 with "
+                        "glibc; system: the FMUs load this interpreter from where it is installed")
     p.add_argument("--quiet", action="store_true")
     args = p.parse_args(argv)
     try:
         scenario = load_scenario(args.scenario)  # a bad scenario or law fails before anything is written
         if args.law not in scenario.laws:
             raise ScenarioError(args.scenario, "--law", args.law, f"the scenario's laws are {list(scenario.laws)}")
-        build_fmus(args.out, quiet=args.quiet)
+        build_fmus(args.out, quiet=args.quiet, runtime=args.runtime)
         write_system_files(args.out, args.scenario, args.law, quiet=args.quiet)
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)

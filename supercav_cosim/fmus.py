@@ -17,13 +17,13 @@ def fmu_paths(out: str | Path) -> dict[str, Path]:
     return {slave_model(s): Path(out) / f"{slave_model(s)}.fmu" for s in slaves()}
 
 
-def fmus_are_current(out: str | Path) -> bool:
-    """True when every FMU in ``out`` exists and was built from the current sources."""
-    digest = source_hash(slaves())
+def fmus_are_current(out: str | Path, runtime: str = "bundled") -> bool:
+    """True when every FMU in ``out`` exists and was built from the current sources with ``runtime``."""
+    digest = source_hash(slaves(), runtime)
     return all(fmu_is_current(path, model, digest) for model, path in fmu_paths(out).items())
 
 
-def build_fmus(out: str | Path = BUILD_DIR, quiet: bool = True) -> dict[str, Path]:
+def build_fmus(out: str | Path = BUILD_DIR, quiet: bool = True, runtime: str = "bundled") -> dict[str, Path]:
     """Build the three FMUs into ``out``.
 
     Parameters
@@ -32,6 +32,9 @@ def build_fmus(out: str | Path = BUILD_DIR, quiet: bool = True) -> dict[str, Pat
         The output folder (default ``build/``).
     quiet : bool
         Print nothing; otherwise one line per FMU built.
+    runtime : {"bundled", "system"}
+        Each FMU carries this interpreter's runtime (self-contained), or uses the one installed here
+        (:mod:`.fmi.runtime`).
 
     Returns
     -------
@@ -43,10 +46,10 @@ def build_fmus(out: str | Path = BUILD_DIR, quiet: bool = True) -> dict[str, Pat
     supercav_cosim.fmi.build.BuildError
         An FMU could not be built (no gcc, a compile error).
     """
-    digest = source_hash(slaves())
+    digest = source_hash(slaves(), runtime)
     built = {}
     for slave in slaves():
-        path = build_fmu(slave, out, digest)
+        path = build_fmu(slave, out, digest, runtime)
         built[path.stem] = path
         if not quiet:
             print(f"built {path}")

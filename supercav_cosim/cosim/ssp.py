@@ -127,14 +127,33 @@ def system_structure(system: System, name: str, start: float, stop: float, step:
     return root
 
 
+#: the system-level parameter set inside the archive, for readers that take parameters only as a set passed
+#: to them (FMPy's simulate_ssp): ``read_ssv(ssp, resource=SYSTEM_PARAMETER_SET)``
+SYSTEM_PARAMETER_SET = "resources/scenario.ssv"
+
+
+def system_parameter_set(system: System) -> etree._Element:
+    """An SSV ParameterSet of every component's non-default parameters, named ``<component>.<variable>``."""
+    root = etree.Element(_q(SSV, "ParameterSet"), nsmap={"ssv": SSV, "ssc": SSC}, version="1.0", name=PARAMETER_SET)
+    plist = etree.SubElement(root, _q(SSV, "Parameters"))
+    for comp in system.components:
+        for pname, kind, value in non_default_parameters(comp.fmu, dict(comp.parameters)):
+            p = etree.SubElement(plist, _q(SSV, "Parameter"), name=f"{comp.name}.{pname}")
+            etree.SubElement(p, _q(SSV, kind), value=_value_text(kind, value))
+    return root
+
+
 def write_ssp(path: str | Path, system: System, name: str, start: float, stop: float, step: float,
               description: str = "") -> Path:
-    """Write the SSP archive with the FMUs in resources/."""
+    """Write the SSP archive: SystemStructure.ssd (each component bound to its parameter set), the FMUs in
+    resources/, and the same parameters as one system-level set in :data:`SYSTEM_PARAMETER_SET`."""
     path = Path(path)
     root = system_structure(system, name, start, stop, step, description)
     partial = path.with_name(f".{path.name}.tmp")
     with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr(SSD_FILE, etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True))
+        z.writestr(SYSTEM_PARAMETER_SET, etree.tostring(system_parameter_set(system), xml_declaration=True,
+                                                        encoding="UTF-8", pretty_print=True))
         for fmu in dict.fromkeys(c.fmu for c in system.components):
             z.write(fmu, f"resources/{fmu.name}")
     partial.replace(path)

@@ -30,6 +30,8 @@ from pathlib import Path
 from typing import Iterable
 
 from .. import __version__
+from . import runtime as runtimes
+from .errors import BuildError
 from .model_description import complete_model_description
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
@@ -38,15 +40,12 @@ SHIM_SOURCE = Path(__file__).resolve().parent / "native" / "fmu_shim.c"
 #: what runs inside an FMU besides model/: the package markers and the slave base
 RUNTIME_FILES = ["__init__.py", "fmi/__init__.py", "fmi/slave.py"]
 #: the build's own code: a change to it changes what an FMU contains
-BUILD_FILES = [Path(__file__).resolve(), Path(__file__).resolve().parent / "model_description.py", SHIM_SOURCE]
+BUILD_FILES = [Path(__file__).resolve(), Path(__file__).resolve().parent / "model_description.py",
+               Path(__file__).resolve().parent / "runtime.py", SHIM_SOURCE]
 #: pythonfmu finds the slave class by this literal pattern in the slave module's source
 SLAVE_CLASS = re.compile(r"^class (\w+)\(\s*Fmi2Slave\s*\)\s*:", re.MULTILINE)
 #: an import line of the project's package, renamed to the vendored package
 PROJECT_IMPORT = re.compile(r"^(\s*(?:from|import)\s+)supercav_cosim\b", re.MULTILINE)
-
-
-class BuildError(RuntimeError):
-    """An FMU that could not be built (no compiler, a slave without a slave class, a failed compile)."""
 
 
 def vendored_files() -> list[tuple[Path, str]]:
@@ -56,9 +55,10 @@ def vendored_files() -> list[tuple[Path, str]]:
     return files + [(PACKAGE_DIR / rel, rel) for rel in RUNTIME_FILES]
 
 
-def source_hash(slaves: Iterable[Path]) -> str:
-    """Hash of everything that goes into the FMUs of ``slaves``: the vendored code, the slaves, the build."""
-    h = hashlib.sha256()
+def source_hash(slaves: Iterable[Path], runtime: str = "bundled") -> str:
+    """Hash of everything that goes into the FMUs of ``slaves``: the vendored code, the slaves, the build, the
+    runtime choice and the interpreter."""
+    h = hashlib.sha256(f"{runtime} {sys.version} {sys.executable}".encode())
     for p in [src for src, _ in vendored_files()] + sorted(Path(s) for s in slaves) + BUILD_FILES:
         h.update(p.name.encode())
         h.update(p.read_bytes())
@@ -99,7 +99,7 @@ def _fmi_headers() -> Path:
 def compile_shim(dest: Path, real_library: str) -> None:
     """Compile the loader shim against this interpreter's headers (gcc); raises :class:`BuildError`."""
     include = sysconfig.get_paths()["include"]
-    cmd = ["gcc", "-shared", "-fPIC", "-O2", "-Wall", "-Werror", f'-DSHIM_REAL_LIBRARY="{real_library}"',
+    cmd = ["gcc", "-shared", "-fPIC", "-O2", "-Wall", "-Werror", "-Wno-format-truncation", f'-DSHIM_REAL_LIBRARY="{real_library}"',
            f"-I{_fmi_headers()}", f"-I{include}", str(SHIM_SOURCE), "-o", str(dest), "-ldl", "-lpthread"]
     try:
         subprocess.run(cmd, check=True, capture_output=True, text=True)
@@ -107,21 +107,6 @@ def compile_shim(dest: Path, real_library: str) -> None:
         raise BuildError("gcc not found: it is needed to compile the FMUs' native loader") from None
     except subprocess.CalledProcessError as e:
         raise BuildError(f"compiling {SHIM_SOURCE} failed: {' '.join(e.stderr.split())}") from None
-
-
-def python_runtime_config() -> str:
-    """resources/python.cfg: the libpython and home of the interpreter building the FMU."""
-    libdir = sysconfig.get_config_var("LIBDIR") or ""
-    soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
-    lib = Path(libdir) / soname
-    if not lib.is_file():
-        multiarch = sysconfig.get_config_var("MULTIARCH") or ""
-        alt = Path(libdir) / multiarch / soname
-        lib = alt if alt.is_file() else Path(soname)
-    return (f"# The Python interpreter this FMU's binary loads in a host without Python (Python "
-            f"{sys.version_info.major}.{sys.version_info.minor}).\n"
-            f"# Override with SUPERCAV_FMU_LIBPYTHON / SUPERCAV_FMU_PYTHONHOME.\n"
-            f"libpython={lib}\nhome={sys.base_prefix}\n")
 
 
 def variable_table(model_description: bytes, block: type) -> str:
@@ -156,7 +141,10 @@ def _import_module(path: Path, name: str):
     return mod
 
 
-def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None) -> Path:
+_BUNDLES: dict[frozenset, dict[str, bytes]] = {}
+
+
+def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, runtime: str = "bundled") -> Path:
     """Build one FMU from a slave module written like those in ``fmu_src/``.
 
     Parameters
@@ -169,6 +157,8 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None) -> 
         it and renamed into place, so a failed build leaves the previous FMU or none.
     digest : str, optional
         The source hash to build under (:func:`source_hash`); by default that of this slave alone.
+    runtime : {"bundled", "system"}
+        Carry this interpreter's runtime in the FMU (:mod:`.runtime`), or record where it is on this machine.
 
     Returns
     -------
@@ -178,13 +168,16 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None) -> 
     Raises
     ------
     BuildError
-        The slave has no slave class, or the native shim could not be compiled.
+        The slave has no slave class, the native shim could not be compiled, or this interpreter cannot be
+        bundled (not a shared build).
     """
     from pythonfmu import FmuBuilder
 
+    if runtime not in runtimes.RUNTIMES:
+        raise BuildError(f"runtime {runtime!r}: expected one of {runtimes.RUNTIMES}")
     slave = Path(slave).resolve()
     model = slave_model(slave)
-    digest = digest or source_hash([slave])
+    digest = digest or source_hash([slave], runtime)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     export_lib = Path(sys.modules["pythonfmu"].__file__).parent / "resources/binaries/linux64/libpythonfmu-export.so"
@@ -209,21 +202,43 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None) -> 
                 sys.path.remove(str(pkg.parent))
             for name in [n for n in sys.modules if n in (package, module) or n.startswith(package + ".")]:
                 del sys.modules[name]
+        if runtime == "bundled":
+            probe = tmp / "probe"
+            with zipfile.ZipFile(raw) as zin:
+                zin.extractall(probe, [n for n in zin.namelist() if n.startswith("resources/")])
+            modules = runtimes.stdlib_imports(probe / "resources", module, model)
+            key = frozenset(modules.items())
+            if key not in _BUNDLES:
+                _BUNDLES[key] = runtimes.bundle(modules)
+            runtime_files = _BUNDLES[key]
+        else:
+            runtime_files = {"resources/python.cfg": runtimes.system_config()}
         final = out / f"{model}.fmu"
         partial = out / f".{model}.fmu.tmp"
         tool = f"supercav-cosim {__version__} (PythonFMU 0.7.0)"
-        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
-            for item in zin.infolist():
-                name = item.filename
-                if name.startswith("binaries/") or "__pycache__" in name:
-                    continue  # binaries replaced below: shim + export library, linux64 only
-                data = zin.read(name)
-                if name == "modelDescription.xml":
-                    data = complete_model_description(data, block, tool)
-                    zout.writestr("resources/variables.tsv", variable_table(data, block))
-                zout.writestr(name, data)
-            zout.write(shim, f"binaries/linux64/{model}.so")
-            zout.write(export_lib, f"binaries/linux64/{model}-pythonfmu.so")
-            zout.writestr("resources/python.cfg", python_runtime_config())
+        try:
+            _write_fmu(raw, partial, model, block, tool, runtime, runtime_files, shim, export_lib)
+        except BaseException:
+            partial.unlink(missing_ok=True)
+            raise
         os.replace(partial, final)
     return final
+
+
+def _write_fmu(raw: Path, partial: Path, model: str, block: type, tool: str, runtime: str,
+               runtime_files: dict[str, bytes], shim: Path, export_lib: Path) -> None:
+    """pythonfmu's FMU ``raw`` completed: modelDescription, the shim's table, binaries, the runtime."""
+    with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            name = item.filename
+            if name.startswith("binaries/") or "__pycache__" in name:
+                continue  # binaries replaced below: shim + export library, linux64 only
+            data = zin.read(name)
+            if name == "modelDescription.xml":
+                data = complete_model_description(data, block, tool, needs_execution_tool=runtime == "system")
+                zout.writestr("resources/variables.tsv", variable_table(data, block))
+            zout.writestr(name, data)
+        zout.write(shim, f"binaries/linux64/{model}.so")
+        zout.write(export_lib, f"binaries/linux64/{model}-pythonfmu.so")
+        for arc, content in runtime_files.items():
+            zout.writestr(arc, content)

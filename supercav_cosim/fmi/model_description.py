@@ -30,7 +30,8 @@ def _fmt(x: float) -> str:
     return repr(float(x))
 
 
-def complete_model_description(xml: bytes, block: type[Block], generation_tool: str) -> bytes:
+def complete_model_description(xml: bytes, block: type[Block], generation_tool: str,
+                               needs_execution_tool: bool = False) -> bytes:
     """pythonfmu's modelDescription.xml with units, bounds, initial, dependencies, InitialUnknowns and the
     capabilities added, from the declarations of ``block``.
 
@@ -42,6 +43,8 @@ def complete_model_description(xml: bytes, block: type[Block], generation_tool: 
         The block the FMU carries: its PARAMETERS, INPUTS, OUTPUTS and FEEDTHROUGH.
     generation_tool : str
         The ``generationTool`` attribute.
+    needs_execution_tool : bool
+        True when the FMU runs on an interpreter the target must have (``--runtime system``).
 
     Returns
     -------
@@ -52,7 +55,7 @@ def complete_model_description(xml: bytes, block: type[Block], generation_tool: 
     root.set("generationTool", generation_tool)
     root.set("copyright", "supercav-cosim contributors")
     cs = root.find("CoSimulation")
-    for k, v in {"needsExecutionTool": "true", "canHandleVariableCommunicationStepSize": "true",
+    for k, v in {"needsExecutionTool": "true" if needs_execution_tool else "false", "canHandleVariableCommunicationStepSize": "true",
                  "canInterpolateInputs": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
                  "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
                  "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"}.items():
