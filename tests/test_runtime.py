@@ -220,3 +220,18 @@ def test_runtime_system_keeps_the_recorded_interpreter(tmp_path):
     assert read_model_description(str(fmu)).coSimulation.needsExecutionTool is True
     out = simulate_fmu(str(fmu), stop_time=0.1, step_size=0.01, start_values={"w0": 3.0})
     assert np.all(np.isfinite(out["z"])) and out["w"][0] == 3.0
+
+
+@pytest.mark.skipif(shutil.which("objdump") is None, reason="objdump (binutils) is not installed")
+def test_the_documented_glibc_is_what_the_bundled_binaries_need(fmus, tmp_path):
+    """README: "glibc >= 2.35" and GCC 12's C++ runtime.  Every binary in an FMU asks for no newer symbol
+    version (a build on a newer machine would, and this test then says the README must change)."""
+    import re
+    extract(str(fmus["SupercavitatingVehicle"]), str(tmp_path))
+    newest = {"GLIBC": (0,), "GLIBCXX": (0,)}
+    for so in [p for p in tmp_path.rglob("*.so*") if p.is_file()]:
+        out = subprocess.run(["objdump", "-T", str(so)], capture_output=True, text=True).stdout
+        for kind, version in re.findall(r"\b(GLIBCXX|GLIBC)_([0-9.]+)\b", out):
+            newest[kind] = max(newest[kind], tuple(int(x) for x in version.split(".")))
+    assert newest["GLIBC"] <= (2, 35), newest
+    assert newest["GLIBCXX"] <= (3, 4, 30), newest
