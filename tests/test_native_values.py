@@ -136,7 +136,9 @@ def test_reset_writes_the_start_values_back(fmus):
     p.set(delta_f=0.2)
     p.fmu.doStep(0.0, 0.01)
     p.fmu.reset()
+    p.fmu.setupExperiment(startTime=0.0)
+    p.fmu.enterInitializationMode()  # values can be read from initialisation mode on
     assert p.get("w0", "delta_f", "V") == [0.0, 0.0, 75.0]
-    p.initialize()
+    p.fmu.exitInitializationMode()
     p.fmu.doStep(0.0, 0.01)  # the instance runs again from its start
     p.free()

@@ -51,8 +51,10 @@ LOG_CATEGORIES = {
 #: relative tolerance on fmi2DoStep's currentCommunicationPoint against the FMU's time: a host's clock that
 #: adds h each step, or converts integer nanoseconds, differs from the FMU's t + h by a few ulps
 TIME_RELATIVE_TOLERANCE = 1e-9
-#: the instance's modes, by the code stored in the buffer's mode slot (the shim reads it: keep in step)
-MODES = ("instantiated", "initialization", "step", "error")
+#: the instance's modes, by the code stored in the buffer's mode slot: the FMI states of the shim's state machine
+#: (fmi/native/fmu_shim.c STATE_*; keep the two in step).  "error": the model failed; only gets, FMU state,
+#: reset and free are then legal
+MODES = ("instantiated", "initialization", "step", "error", "terminated")
 #: the native shim's Python module, by shim path (one per FMU binary)
 _SHIM_MODULES: dict[str, Any] = {}
 #: references to the slave modules' globals, one per class statement run (see BlockSlave.__init_subclass__)
@@ -276,6 +278,9 @@ class BlockSlave(Fmi2Slave):
     def enter_initialization_mode(self):
         self.mode = "initialization"
         self._buf[self._stale_slot] = 1.0
+
+    def terminate(self):
+        self.mode = "terminated"
 
     def exit_initialization_mode(self):
         def finish():

@@ -99,10 +99,68 @@ typedef struct {
     int attached;        /* the Python slave took the buffer: the fast paths are on */
     PyObject *py_step;   /* the slave's do_step(t, h) -> bool, called directly by fmi2DoStep */
     PyObject *py_refresh; /* the slave's method that computes the outputs into the buffer */
+    int state;           /* the FMI state (STATE_*), where there is no buffer to keep it in */
+    int fmu_type;        /* what the instance was instantiated with: a freed instance is kept for reuse */
+    char *guid;
+    char *resource_location;
 } ShimComponent;
 
 #define MODE_SLOT(s) ((int)(s)->values[n_variables])
 #define STALE_SLOT(s) ((s)->values[n_variables + 1])
+
+/* ---- the FMI 2.0 co-simulation state machine (as the Modelica Reference-FMUs' fmi2Functions.c) ---------------
+ * The states, with the codes the slave keeps in the buffer's mode slot (fmi/slave.py MODES).  "error" is the
+ * state after the model itself failed (inconsistent parameters, a failed step, a vehicle outside the model's
+ * envelope): only fmi2Get*, the FMU-state calls, fmi2Reset and fmi2FreeInstance are then allowed.  A call
+ * refused for its arguments (a NaN input, a step at the wrong time) returns fmi2Error and leaves the state. */
+enum { STATE_INSTANTIATED, STATE_INITIALIZATION, STATE_STEP_COMPLETE, STATE_ERROR, STATE_TERMINATED, N_STATES };
+static const char *STATE_NAMES[N_STATES] = {"instantiated", "initialization mode", "step complete", "error",
+                                            "terminated"};
+#define IN_INSTANTIATED (1 << STATE_INSTANTIATED)
+#define IN_INITIALIZATION (1 << STATE_INITIALIZATION)
+#define IN_STEP_COMPLETE (1 << STATE_STEP_COMPLETE)
+#define IN_ERROR (1 << STATE_ERROR)
+#define IN_TERMINATED (1 << STATE_TERMINATED)
+#define IN_ANY (IN_INSTANTIATED | IN_INITIALIZATION | IN_STEP_COMPLETE | IN_ERROR | IN_TERMINATED)
+/* which call is legal in which states */
+#define LEGAL_fmi2SetupExperiment IN_INSTANTIATED
+#define LEGAL_fmi2EnterInitializationMode IN_INSTANTIATED
+#define LEGAL_fmi2ExitInitializationMode IN_INITIALIZATION
+#define LEGAL_fmi2Terminate IN_STEP_COMPLETE
+#define LEGAL_fmi2DoStep IN_STEP_COMPLETE
+#define LEGAL_GET (IN_INITIALIZATION | IN_STEP_COMPLETE | IN_ERROR | IN_TERMINATED)
+#define LEGAL_SET (IN_INSTANTIATED | IN_INITIALIZATION | IN_STEP_COMPLETE)
+#define LEGAL_FMU_STATE IN_ANY
+#define LEGAL_STATUS (IN_STEP_COMPLETE | IN_ERROR | IN_TERMINATED)
+
+static int state_of(const ShimComponent *s)
+{
+    const int st = s->values && s->attached ? MODE_SLOT(s) : s->state;
+    return st >= 0 && st < N_STATES ? st : STATE_ERROR;
+}
+
+static void set_state(ShimComponent *s, int st)
+{
+    s->state = st;
+    if (s->values && s->attached) s->values[n_variables] = st;
+}
+
+static void shim_error(ShimComponent *s, const char *fmt, ...);
+
+/* 1 when function is legal in the instance's state; otherwise 0, and the refusal logged */
+static int legal(ShimComponent *s, const char *function, int states)
+{
+    if ((1 << state_of(s)) & states) return 1;
+    shim_error(s, "%s is not allowed in state %s", function, STATE_NAMES[state_of(s)]);
+    return 0;
+}
+
+#define REQUIRE(c, function, states)                                   \
+    do {                                                               \
+        if (!(c)) return fmi2Error;                                    \
+        S(c)->error_logged = 0;                                        \
+        if (!legal(S(c), function, states)) return fmi2Error;          \
+    } while (0)
 
 /* the instance whose Python slave is being constructed on this thread (fmi2Instantiate, fmi2Reset) */
 static __thread ShimComponent *attaching = NULL;
@@ -547,8 +605,8 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2S
         escaped[j++] = text[i];
     }
     escaped[j] = '\0';
-    s->host.logger(s->host.componentEnvironment, instance ? instance : s->instance_name, status,
-                   category ? category : "", escaped);
+    (void)instance; /* the name the host gave this instance (a reused one keeps pythonfmu's first name) */
+    s->host.logger(s->host.componentEnvironment, s->instance_name, status, category ? category : "", escaped);
 }
 
 static fmi2Status checked(ShimComponent *s, fmi2Status status)
@@ -568,43 +626,51 @@ static fmi2Status checked(ShimComponent *s, fmi2Status status)
     } while (0)
 
 /* ---- FMI 2 API ---------------------------------------------------------------------------------------- */
+/* a call of a capability modelDescription.xml says the FMU does not have */
+static fmi2Status unsupported(fmi2Component c, const char *function)
+{
+    if (!c) return fmi2Error;
+    shim_error(S(c), "%s is not supported by this FMU (see its modelDescription.xml capabilities)", function);
+    return fmi2Error;
+}
+
 FMI2_Export const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 FMI2_Export const char *fmi2GetVersion(void) { return fmi2Version; }
 
-FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
-                                          fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
-                                          fmi2Boolean visible, fmi2Boolean loggingOn)
+/* Freed instances, kept for reuse by the next fmi2Instantiate of the same FMU from the same folder: pythonfmu
+ * 0.7 leaks on every instantiation (findClass runs the slave module again and keeps the classes it creates, their
+ * MRO lists and repr strings, about 6 KB, and adds the resources folder to sys.path once more), while fmi2Reset
+ * constructs a fresh slave without any of that.  A reused instance is reset: to the host it is a new one. */
+#define POOL_SIZE 8
+static ShimComponent *pool[POOL_SIZE];
+static size_t pool_count = 0;
+
+static ShimComponent *take_from_pool(fmi2Type type, fmi2String guid, fmi2String location)
 {
-    if (!functions) return NULL;
-    if (!load_real_library()) {
-        if (functions->logger)
-            functions->logger(functions->componentEnvironment, instanceName ? instanceName : "", fmi2Error,
-                              "logStatusError", "%s", load_error);
-        return NULL;
+    ShimComponent *found = NULL;
+    pthread_mutex_lock(&load_lock);
+    for (size_t i = 0; i < pool_count && !found; ++i) {
+        ShimComponent *p = pool[i];
+        if (p->fmu_type == (int)type && strcmp(p->guid, guid ? guid : "") == 0 &&
+            strcmp(p->resource_location, location ? location : "") == 0) {
+            found = p;
+            pool[i] = pool[--pool_count];
+        }
     }
-    ShimComponent *s = (ShimComponent *)calloc(1, sizeof *s);
-    if (!s) return NULL;
-    s->host = *functions;
-    s->wrapped = *functions;
-    s->wrapped.logger = shim_logger;
-    s->wrapped.componentEnvironment = s;
-    s->instance_name = strdup(instanceName ? instanceName : "");
-    s->logging_on = loggingOn == fmi2True;
-    if (n_variables) s->values = (double *)calloc(n_variables + 2, sizeof(double));
-    keep_thread_state();
-    /* the slave always logs to the shim, which filters by category; while it is constructed it may take the
-       value buffer */
-    attaching = s;
-    s->inner = real_fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &s->wrapped, visible,
-                                    fmi2True);
-    attaching = NULL;
-    if (!s->inner) {
-        free(s->values);
-        free(s->instance_name);
-        free(s);
-        return NULL;
+    pthread_mutex_unlock(&load_lock);
+    return found;
+}
+
+static int put_in_pool(ShimComponent *s)
+{
+    int kept = 0;
+    pthread_mutex_lock(&load_lock);
+    if (pool_count < POOL_SIZE) {
+        pool[pool_count++] = s;
+        kept = 1;
     }
-    return s;
+    pthread_mutex_unlock(&load_lock);
+    return kept;
 }
 
 static void free_categories(ShimComponent *s)
@@ -615,16 +681,95 @@ static void free_categories(ShimComponent *s)
     s->n_categories = 0;
 }
 
+static void *allocate(size_t n, size_t size) { return calloc(n, size); }
+
+/* the host's side of an instance: its callbacks, name and logging (set anew when an instance is reused) */
+static void adopt(ShimComponent *s, fmi2String instanceName, const fmi2CallbackFunctions *functions,
+                  fmi2Boolean loggingOn)
+{
+    s->host = *functions;
+    free(s->instance_name);
+    s->instance_name = strdup(instanceName ? instanceName : "");
+    free_categories(s);
+    s->logging_on = loggingOn == fmi2True;
+    s->error_logged = 0;
+}
+
+static void destroy(ShimComponent *s)
+{
+    if (s->inner) real_fmi2FreeInstance(s->inner);
+    free_categories(s);
+    free(s->values);
+    free(s->instance_name);
+    free(s->guid);
+    free(s->resource_location);
+    free(s);
+}
+
+FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                                          fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                                          fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    if (!functions || !functions->logger) return NULL;
+    if (!load_real_library()) {
+        functions->logger(functions->componentEnvironment, instanceName ? instanceName : "", fmi2Error,
+                          "logStatusError", "%s", load_error);
+        return NULL;
+    }
+    if (fmuType != fmi2CoSimulation) {
+        functions->logger(functions->componentEnvironment, instanceName ? instanceName : "", fmi2Error,
+                          "logStatusError", "fmi2Instantiate: this FMU is for co-simulation only");
+        return NULL;
+    }
+    keep_thread_state();
+    ShimComponent *s = take_from_pool(fmuType, fmuGUID, fmuResourceLocation);
+    if (s) {
+        adopt(s, instanceName, functions, loggingOn);
+        s->attached = 0;
+        attaching = s;
+        fmi2Status st = real_fmi2Reset(s->inner); /* a fresh slave, which takes the buffer again */
+        attaching = NULL;
+        if (st <= fmi2Warning && !s->error_logged) {
+            set_state(s, STATE_INSTANTIATED);
+            return s;
+        }
+        destroy(s);
+    }
+    s = (ShimComponent *)calloc(1, sizeof *s);
+    if (!s) return NULL;
+    adopt(s, instanceName, functions, loggingOn);
+    s->wrapped = *functions;
+    s->wrapped.logger = shim_logger;
+    s->wrapped.allocateMemory = allocate; /* the shim's own: the host's may be gone when an instance is reused */
+    s->wrapped.freeMemory = free;
+    s->wrapped.stepFinished = NULL;
+    s->wrapped.componentEnvironment = s;
+    s->fmu_type = (int)fmuType;
+    s->guid = strdup(fmuGUID ? fmuGUID : "");
+    s->resource_location = strdup(fmuResourceLocation ? fmuResourceLocation : "");
+    if (n_variables) s->values = (double *)calloc(n_variables + 2, sizeof(double));
+    /* the slave always logs to the shim, which filters by category; while it is constructed it may take the
+       value buffer */
+    attaching = s;
+    s->inner = real_fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &s->wrapped, visible,
+                                    fmi2True);
+    attaching = NULL;
+    if (!s->inner) {
+        destroy(s);
+        return NULL;
+    }
+    set_state(s, STATE_INSTANTIATED);
+    return s;
+}
+
 FMI2_Export void fmi2FreeInstance(fmi2Component c)
 {
     if (!c) return;
+    ShimComponent *s = S(c);
     keep_thread_state();
-    release_slave_methods(S(c));
-    real_fmi2FreeInstance(S(c)->inner);
-    free_categories(S(c));
-    free(S(c)->values);
-    free(S(c)->instance_name);
-    free(c);
+    release_slave_methods(s);
+    s->host.logger = NULL; /* nothing more goes to this host */
+    if (!put_in_pool(s)) destroy(s);
 }
 
 FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
@@ -642,38 +787,69 @@ FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingO
     return fmi2OK;
 }
 
+/* a forwarded life-cycle call: legal in `states`; on success the state becomes `next`; when the slave reports a
+   failure of the model (its mode slot says error, or the call failed where there is no buffer) it is error */
+static fmi2Status transition(ShimComponent *s, fmi2Status st, int next)
+{
+    st = checked(s, st);
+    if (st <= fmi2Warning) set_state(s, next);
+    else if (!(s->values && s->attached)) set_state(s, STATE_ERROR);
+    return st;
+}
+
 FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                            fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
-    FORWARD(c, real_fmi2SetupExperiment(S(c)->inner, toleranceDefined, tolerance, startTime, stopTimeDefined,
-                                        stopTime));
+    REQUIRE(c, "fmi2SetupExperiment", LEGAL_fmi2SetupExperiment);
+    if (startTime != startTime || startTime == INFINITY || startTime == -INFINITY ||
+        (stopTimeDefined && (stopTime != stopTime || stopTime < startTime))) {
+        shim_error(S(c), "fmi2SetupExperiment: startTime = %g, stopTime = %g: need a finite start and stop >= start",
+                   startTime, stopTimeDefined ? stopTime : INFINITY);
+        return fmi2Error;
+    }
+    keep_thread_state();
+    return checked(S(c), real_fmi2SetupExperiment(S(c)->inner, toleranceDefined, tolerance, startTime,
+                                                  stopTimeDefined, stopTime));
 }
 
 FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    FORWARD(c, real_fmi2EnterInitializationMode(S(c)->inner));
+    REQUIRE(c, "fmi2EnterInitializationMode", LEGAL_fmi2EnterInitializationMode);
+    keep_thread_state();
+    return transition(S(c), real_fmi2EnterInitializationMode(S(c)->inner), STATE_INITIALIZATION);
 }
 
 FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
-    FORWARD(c, real_fmi2ExitInitializationMode(S(c)->inner));
+    REQUIRE(c, "fmi2ExitInitializationMode", LEGAL_fmi2ExitInitializationMode);
+    keep_thread_state();
+    fmi2Status st = real_fmi2ExitInitializationMode(S(c)->inner);
+    st = checked(S(c), st);
+    /* parameters inconsistent with each other fail here: the model cannot run, the state is error */
+    set_state(S(c), st <= fmi2Warning ? STATE_STEP_COMPLETE : STATE_ERROR);
+    return st;
 }
 
-FMI2_Export fmi2Status fmi2Terminate(fmi2Component c) { FORWARD(c, real_fmi2Terminate(S(c)->inner)); }
+FMI2_Export fmi2Status fmi2Terminate(fmi2Component c)
+{
+    REQUIRE(c, "fmi2Terminate", LEGAL_fmi2Terminate);
+    keep_thread_state();
+    return transition(S(c), real_fmi2Terminate(S(c)->inner), STATE_TERMINATED);
+}
+
 FMI2_Export fmi2Status fmi2Reset(fmi2Component c)
 {
     if (!c) return fmi2Error;
     /* pythonfmu constructs the slave again: it takes the buffer again and writes the start values into it */
     ShimComponent *s = S(c);
-    s->attached = 0;
     keep_thread_state();
     release_slave_methods(s);
+    s->attached = 0;
     attaching = s;
-    keep_thread_state();
     s->error_logged = 0;
     fmi2Status st = real_fmi2Reset(s->inner);
     attaching = NULL;
-    return checked(s, st);
+    return transition(s, st, STATE_INSTANTIATED);
 }
 
 /* ---- fmi2Get* and fmi2Set* from the value buffer ---------------------------------------------------------- */
@@ -849,6 +1025,7 @@ static int set_value(ShimComponent *s, fmi2ValueReference vr, const Variable *v,
 
 FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
+    REQUIRE(c, "fmi2SetReal", LEGAL_SET);
     if (!FAST(c)) FORWARD(c, real_fmi2SetReal(S(c)->inner, vr, nvr, value));
     ShimComponent *s = S(c);
     fmi2Status status = fmi2OK;
@@ -862,6 +1039,7 @@ FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[
 FMI2_Export fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                       const fmi2Integer value[])
 {
+    REQUIRE(c, "fmi2SetInteger", LEGAL_SET);
     if (!FAST(c)) FORWARD(c, real_fmi2SetInteger(S(c)->inner, vr, nvr, value));
     ShimComponent *s = S(c);
     fmi2Status status = fmi2OK;
@@ -875,6 +1053,7 @@ FMI2_Export fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference 
 FMI2_Export fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                       const fmi2Boolean value[])
 {
+    REQUIRE(c, "fmi2SetBoolean", LEGAL_SET);
     if (!FAST(c)) FORWARD(c, real_fmi2SetBoolean(S(c)->inner, vr, nvr, value));
     ShimComponent *s = S(c);
     fmi2Status status = fmi2OK;
@@ -905,6 +1084,7 @@ static int buffer_is_current(ShimComponent *s, const char *function, const fmi2V
 #define FAST_GET(name, type_code, ctype, convert)                                                          \
     FMI2_Export fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, ctype value[])  \
     {                                                                                                      \
+        REQUIRE(c, #name, LEGAL_GET);                                                                      \
         if (!FAST(c)) FORWARD(c, real_##name(S(c)->inner, vr, nvr, value));                                \
         ShimComponent *s = S(c);                                                                           \
         const int current = buffer_is_current(s, #name, vr, nvr, type_code);                               \
@@ -926,73 +1106,90 @@ FAST_GET(fmi2GetBoolean, TYPE_BOOLEAN, fmi2Boolean, AS_BOOLEAN)
 
 FMI2_Export fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
+    REQUIRE(c, "fmi2GetString", LEGAL_GET);
     FORWARD(c, real_fmi2GetString(S(c)->inner, vr, nvr, value));
 }
 FMI2_Export fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                      const fmi2String value[])
 {
+    REQUIRE(c, "fmi2SetString", LEGAL_SET);
     FORWARD(c, real_fmi2SetString(S(c)->inner, vr, nvr, value));
 }
 
 FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
+    REQUIRE(c, "fmi2GetFMUstate", LEGAL_FMU_STATE);
     FORWARD(c, real_fmi2GetFMUstate(S(c)->inner, state));
 }
 FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
 {
-    FORWARD(c, real_fmi2SetFMUstate(S(c)->inner, state));
+    REQUIRE(c, "fmi2SetFMUstate", LEGAL_FMU_STATE);
+    keep_thread_state();
+    /* the slave restores the buffer, mode included; without a buffer the state is taken as step complete */
+    fmi2Status st = checked(S(c), real_fmi2SetFMUstate(S(c)->inner, state));
+    if (st <= fmi2Warning && !(S(c)->values && S(c)->attached)) set_state(S(c), STATE_STEP_COMPLETE);
+    return st;
 }
 FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
+    REQUIRE(c, "fmi2FreeFMUstate", LEGAL_FMU_STATE);
     FORWARD(c, real_fmi2FreeFMUstate(S(c)->inner, state));
 }
 FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
 {
+    REQUIRE(c, "fmi2SerializedFMUstateSize", LEGAL_FMU_STATE);
     FORWARD(c, real_fmi2SerializedFMUstateSize(S(c)->inner, state, size));
 }
 FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
 {
+    REQUIRE(c, "fmi2SerializeFMUstate", LEGAL_FMU_STATE);
     FORWARD(c, real_fmi2SerializeFMUstate(S(c)->inner, state, bytes, size));
 }
 FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
                                                fmi2FMUstate *state)
 {
+    REQUIRE(c, "fmi2DeSerializeFMUstate", LEGAL_FMU_STATE);
     FORWARD(c, real_fmi2DeSerializeFMUstate(S(c)->inner, bytes, size, state));
 }
 FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[],
                                                     size_t nUnknown, const fmi2ValueReference vKnown[],
                                                     size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
-    FORWARD(c, real_fmi2GetDirectionalDerivative(S(c)->inner, vUnknown, nUnknown, vKnown, nKnown, dvKnown,
-                                                 dvUnknown));
+    (void)vUnknown, (void)nUnknown, (void)vKnown, (void)nKnown, (void)dvKnown, (void)dvUnknown;
+    return unsupported(c, "fmi2GetDirectionalDerivative");
 }
 FMI2_Export fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                                    const fmi2Integer order[], const fmi2Real value[])
 {
-    FORWARD(c, real_fmi2SetRealInputDerivatives(S(c)->inner, vr, nvr, order, value));
+    (void)vr, (void)nvr, (void)order, (void)value;
+    return unsupported(c, "fmi2SetRealInputDerivatives");
 }
 FMI2_Export fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                                     const fmi2Integer order[], fmi2Real value[])
 {
-    FORWARD(c, real_fmi2GetRealOutputDerivatives(S(c)->inner, vr, nvr, order, value));
+    (void)vr, (void)nvr, (void)order, (void)value;
+    return unsupported(c, "fmi2GetRealOutputDerivatives");
 }
 FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                                   fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
+    REQUIRE(c, "fmi2DoStep", LEGAL_fmi2DoStep);
     if (FAST(c) && S(c)->py_step) {
+        /* the slave refuses a step at the wrong time or of a bad size (state unchanged) and reports a failure of
+           the model by setting its mode to error */
         ShimComponent *s = S(c);
-        s->error_logged = 0;
         int ok = call_slave(s, s->py_step, 1, currentCommunicationPoint, communicationStepSize);
         return ok && !s->error_logged ? fmi2OK : fmi2Error;
     }
     FORWARD(c, real_fmi2DoStep(S(c)->inner, currentCommunicationPoint, communicationStepSize,
                                noSetFMUStatePriorToCurrentPoint));
 }
-FMI2_Export fmi2Status fmi2CancelStep(fmi2Component c) { FORWARD(c, real_fmi2CancelStep(S(c)->inner)); }
+FMI2_Export fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }
 
 #define STATUS_QUERY(name, type)                                                                        \
     FMI2_Export fmi2Status name(fmi2Component c, const fmi2StatusKind s, type *value)                  \
     {                                                                                                  \
+        REQUIRE(c, #name, LEGAL_STATUS);                                                               \
         FORWARD(c, real_##name(S(c)->inner, s, value));                                                \
     }
 STATUS_QUERY(fmi2GetStatus, fmi2Status)
