@@ -17,12 +17,15 @@ from pathlib import Path
 
 import numpy as np
 
+import re
+
 from .cosim.master import run_system
-from .cosim.system import Component, Connection, System
+from .cosim.system import Component, Connection, StepFailed, System
 from .cosim.timegrid import communication_points
 from .cosim.trajectory import Trajectory
 from .fmus import build_fmus, fmus_are_current
 from .model.blocks import ControllerBlock, FaultBlock, PlantBlock
+from .model.specs import EnvelopeError
 from .project import BUILD_DIR
 from .scenario import Scenario
 
@@ -41,6 +44,22 @@ CONNECTIONS = [Connection.parse(c) for c in (
 #: result columns: time, then every output of the plant, the controller and the actuator block
 COLUMNS: list[str] = ["time"] + [f"{name}.{s.name}" for name in ("plant", "controller", "faults")
                                  for s in COMPONENTS[name][0].OUTPUTS]
+
+
+class Diverged(Exception):
+    """The vehicle left the model's envelope (docs/MODEL.md, "Envelope"): an outcome of the run, not a failure.
+
+    ``trajectory`` holds the rows up to the last communication point before it; ``time`` (s) is when it left,
+    ``reason`` says how (variable, value, limit).
+    """
+
+    def __init__(self, trajectory: Trajectory, time: float, reason: str):
+        super().__init__(f"diverged at t = {time:.6g} s: {reason}")
+        self.trajectory, self.time, self.reason = trajectory, time, reason
+
+
+#: how the plant FMU reports it (model/specs.py EnvelopeError's message, logged by fmi/slave.py)
+_ENVELOPE_MESSAGE = re.compile(r"left the model's envelope at t = (\S+) s: (.*)")
 
 
 def loop_system(scenario: Scenario, law: str, fmu_dir: str | Path) -> System:
@@ -82,6 +101,8 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
 
     Raises
     ------
+    Diverged
+        The vehicle left the model's envelope; it carries the trajectory up to then.
     ValueError
         An unknown engine or a law that is not one of the scenario's.
     supercav_cosim.cosim.system.CosimError
@@ -98,9 +119,16 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else BUILD_DIR
     if not fmus_are_current(fmu_dir):
         build_fmus(fmu_dir, quiet=not progress)
-    return run_system(loop_system(scenario, law, fmu_dir), scenario.start, scenario.stop, scenario.step,
-                      scenario.event_times(), coupling or scenario.coupling, record=COLUMNS[1:],
-                      progress=progress, stats=stats)
+    try:
+        return run_system(loop_system(scenario, law, fmu_dir), scenario.start, scenario.stop, scenario.step,
+                          scenario.event_times(), coupling or scenario.coupling, record=COLUMNS[1:],
+                          progress=progress, stats=stats)
+    except StepFailed as e:
+        for message in e.messages:
+            found = _ENVELOPE_MESSAGE.search(message)
+            if found and e.component == "plant":
+                raise Diverged(e.partial, float(found.group(1)), found.group(2)) from None
+        raise
 
 
 def simulate_monolithic(scenario: Scenario, law: str) -> Trajectory:
@@ -125,7 +153,10 @@ def simulate_monolithic(scenario: Scenario, law: str) -> Trajectory:
         faults.advance(f_in, t, h)
         p_in = f_out[:2]
         data[k] = (t,) + plant.outputs(p_in, t) + c_out + f_out
-        plant.advance(p_in, t, h)
+        try:
+            plant.advance(p_in, t, h)
+        except EnvelopeError as e:
+            raise Diverged(Trajectory(list(COLUMNS), data[:k + 1].copy()), e.time, e.reason) from None
     # final point: the new state; the controller and the actuator block hold the last step's values
     data[-1] = (grid[-1],) + plant.outputs(p_in, grid[-1]) + c_out + f_out
     return Trajectory(list(COLUMNS), data)

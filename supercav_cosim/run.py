@@ -4,21 +4,26 @@
         [--engine cosim|monolithic] [--coupling gauss-seidel|jacobi] [--set key=value ...] [--quiet]
 
 Writes DIR/<scenario stem>/<law>.csv for each law and DIR/<scenario stem>/metrics.json.
-Exit status: 0 on success, 2 for a bad scenario or option (one line on stderr, no traceback),
-1 when a simulation fails.
+Exit status: 0 on success; 3 when a vehicle left the model's envelope in some run (everything is written, a
+line per such run on stderr, metrics.json says "outcome": "diverged"); 2 for a bad scenario or option (one line
+on stderr, no traceback); 1 when a simulation fails.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
 
 from .cosim.system import CosimError
 from .fmi.build import BuildError
-from .loop import ENGINES, simulate
+from .loop import ENGINES, Diverged, simulate
 from .results import write_results
 from .scenario import COUPLINGS, ScenarioError, load_scenario
+
+
+EXIT_DIVERGED = 3
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -62,7 +67,8 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
     Returns
     -------
     Path
-        The result folder ``out/<scenario>``.
+        The result folder ``out/<scenario>``.  A law whose vehicle left the model's envelope is a result: its
+        CSV ends there and metrics.json says ``"outcome": "diverged"``, when and why.
 
     Raises
     ------
@@ -73,24 +79,35 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
     """
     scenario = load_scenario(path, overrides)
     coupling = coupling or scenario.coupling
-    trajectories = {}
+    trajectories, outcomes = {}, {}
     t0 = time.perf_counter()
     for law in scenario.laws:
         if engine == "cosim" and not quiet:
             print(f"{scenario.name}: {law}, {coupling} co-simulation", file=sys.stderr)
-        trajectories[law] = simulate(scenario, law, engine, coupling=coupling, fmu_dir=fmu_dir, progress=not quiet)
+        try:
+            trajectories[law] = simulate(scenario, law, engine, coupling=coupling, fmu_dir=fmu_dir,
+                                         progress=not quiet)
+            outcomes[law] = {"outcome": "ok"}
+        except Diverged as d:
+            trajectories[law] = d.trajectory
+            outcomes[law] = {"outcome": "diverged", "diverged_at": d.time, "reason": d.reason}
     extra = {"engine": engine, "coupling": coupling if engine == "cosim" else None,
              "wall_time_s": round(time.perf_counter() - t0, 3)}
-    return write_results(out, scenario, trajectories, extra)
+    return write_results(out, scenario, trajectories, extra, outcomes)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    diverged = 0
     try:
         for path in args.scenarios:
             folder = run_scenario(path, args.out, args.engine, args.coupling, args.set, args.quiet, args.fmu_dir)
             if not args.quiet:
                 print(f"{path}: results in {folder}/")
+            for law, m in json.loads((folder / "metrics.json").read_text(encoding="utf-8"))["laws"].items():
+                if m["outcome"] == "diverged":
+                    diverged += 1
+                    print(f"diverged: {path}: {law}: at t = {m['diverged_at']:.6g} s: {m['reason']}", file=sys.stderr)
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -100,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    return 0
+    return EXIT_DIVERGED if diverged else 0
 
 
 if __name__ == "__main__":

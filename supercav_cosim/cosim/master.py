@@ -35,8 +35,8 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
 
-from .fmi2 import FMI2_DISCARD, FMI2_OK, check_status
-from .system import Component, CosimError, System
+from .fmi2 import FMI2_DISCARD, FMI2_OK, FmiCallError, check_status
+from .system import Component, CosimError, StepFailed, System
 from .timegrid import communication_points
 from .trajectory import Trajectory
 
@@ -232,8 +232,11 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
 
     Raises
     ------
+    StepFailed
+        A component's fmi2DoStep returned fmi2Discard or worse: it carries the rows recorded up to that
+        communication point and every message the FMUs logged.
     CosimError
-        Bad wiring (an unknown component or variable, duplicate names), a missing FMU, or an FMI call that
+        Bad wiring (an unknown component or variable, duplicate names), a missing FMU, or another FMI call that
         returned fmi2Discard or worse (:class:`~.fmi2.FmiCallError`, with the FMUs' last logged messages).
     """
     if coupling not in ("gauss-seidel", "jacobi"):
@@ -258,6 +261,11 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
             record = [f"{n}.{v.name}" for n, i in insts.items() for v in i.md.modelVariables
                       if v.causality == "output"]
         return _run(insts, system, grid, coupling, list(record), progress, stats)
+    except StepFailed as e:
+        e.messages = list(messages)
+        if messages:
+            e.args = (f"{e}; FMU messages: {' | '.join(messages[-5:])}",)
+        raise
     except Exception as e:
         if not messages:
             raise
@@ -312,6 +320,15 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
         for append, view in record_appends:
             append(view.tobytes())
 
+    def assemble(rows: int) -> Trajectory:
+        """The first ``rows`` recorded rows as a table."""
+        data = np.empty((rows, 1 + len(record)))
+        data[:, 0] = grid[:rows]
+        for history, view, dtype, buf_pos, col_pos in recorders:
+            table = np.frombuffer(b"".join(history[:rows]), dtype=dtype).reshape(rows, -1)
+            data[:, [1 + j for j in col_pos]] = table[:, buf_pos]
+        return Trajectory(["time"] + record, data)
+
     # ---- initialisation, with an exchange so that every input sees its source's initial output ----
     t0 = grid[0]
     for inst in order:
@@ -337,6 +354,13 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
         h = grid[k + 1] - t
         try:
             step_fn(order, continuous, ctypes.c_double(t), ctypes.c_double(h))
+        except FmiCallError as e:
+            if e.function != "fmi2DoStep":
+                raise CosimError(f"step at t = {t:g} failed: {e}") from None
+            # the run ends here: the rows up to t_k (values a component had not given for t_k yet are its
+            # previous ones) are a result, for the caller to judge
+            store_row()
+            raise StepFailed(f"step at t = {t:g} failed: {e}", assemble(k + 1), t, e.instance, []) from None
         except Exception as e:
             raise CosimError(f"step at t = {t:g} failed: {e}") from None
         store_row()
@@ -349,12 +373,7 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
     for inst in continuous:  # the final row: the values after the last step, with the inputs of that step
         inst.record_latest()
     store_row()
-    data = np.empty((len(grid), 1 + len(record)))
-    data[:, 0] = grid
-    for history, view, dtype, buf_pos, col_pos in recorders:
-        table = np.frombuffer(b"".join(history), dtype=dtype).reshape(len(grid), -1)
-        data[:, [1 + j for j in col_pos]] = table[:, buf_pos]
-    return Trajectory(["time"] + record, data)
+    return assemble(len(grid))
 
 
 def _gauss_seidel_step(order, continuous, t, h):

@@ -13,6 +13,15 @@ class CosimError(RuntimeError):
     """A co-simulation that could not be set up or run (bad wiring, an FMU that failed)."""
 
 
+class StepFailed(CosimError):
+    """A component's fmi2DoStep failed.  ``partial`` holds the recorded rows up to and including the
+    communication point the failed step started from (``time``); ``messages`` are what the FMUs logged."""
+
+    def __init__(self, message: str, partial, time: float, component: str, messages: list[str]):
+        super().__init__(message)
+        self.partial, self.time, self.component, self.messages = partial, time, component, messages
+
+
 @dataclass(frozen=True)
 class Component:
     """One FMU instance of the system: its instance name, the FMU file, and parameter values by variable name."""

@@ -35,7 +35,7 @@ from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
 from ..model.blocks import Block
-from ..model.specs import ParameterError, ParameterSpec, SignalSpec
+from ..model.specs import EnvelopeError, ParameterError, ParameterSpec, SignalSpec
 
 AUTHOR = "supercav-cosim"
 LICENSE = "MIT"
@@ -313,6 +313,9 @@ class BlockSlave(Fmi2Slave):
                 held = model.outputs(inputs, t + h)
             self.time = t + h
             self._write_outputs(held)
+        except EnvelopeError as e:  # the model cannot go on: an outcome of the run, reported as such
+            self.error(f"fmi2DoStep at t = {t!r}: {e}", fatal_to_instance=True)
+            return False
         except Exception as e:  # noqa: BLE001 - nothing may escape to pythonfmu (it would be fmi2Fatal)
             self.error(f"fmi2DoStep at t = {t!r} failed: {type(e).__name__}: {e}", fatal_to_instance=True)
             return False

@@ -29,9 +29,9 @@ from .control import (ControlGains, ControlSample, adaptive_ftc_control, adaptiv
                       backstepping_control)
 from .faults import ActuatorFaults, ActuatorState, actuator_output
 from .nominal import NominalModel
-from .parameters import (ACTUATOR_SPECS, ACTUATORS, GAIN_SPECS, NOMINAL_OPTION_SPECS, PLANT_OPTION_SPECS,
-                         REFERENCE_SPECS, VEHICLE_SPECS)
-from .plant import State, plant_outputs, rk4_step
+from .parameters import (ACTUATOR_SPECS, ACTUATORS, ENVELOPE_SPECS, GAIN_SPECS, NOMINAL_OPTION_SPECS,
+                         PLANT_OPTION_SPECS, REFERENCE_SPECS, VEHICLE_SPECS)
+from .plant import Envelope, State, plant_outputs, rk4_step_in_envelope
 from .reference import ReferenceConfig, RefSample, external_sample, reference_sample
 from .specs import ParameterSpec, SignalSpec, checked_values, prefixed, spec_table, unprefixed
 from .vehicle import VehicleParams
@@ -96,16 +96,18 @@ class PlantConfig:
     planing_model: str = "paper"
     substeps: int = 1
     initial: State = State(0.0, 0.0, 0.0, 0.0)
+    envelope: Envelope = field(default_factory=Envelope)
 
 
 class PlantBlock(Block):
     """The vehicle: inputs delta_f, delta_c (held over each step); outputs the state and diagnostics.
 
     Continuous: the outputs at t are those of the state at t and the current input (alpha_c and alpha_f
-    depend on the input: direct feedthrough).  ``advance`` integrates (1)-(15) with RK4.
+    depend on the input: direct feedthrough).  ``advance`` integrates (1)-(15) with RK4 and raises
+    :class:`~.specs.EnvelopeError` when the vehicle leaves the model's envelope.
     """
 
-    PARAMETERS = VEHICLE_SPECS + PLANT_OPTION_SPECS
+    PARAMETERS = VEHICLE_SPECS + PLANT_OPTION_SPECS + ENVELOPE_SPECS
     INPUTS = [
         # no bounds: the model takes any finite deflection (the paper's own first command is 114 deg of fin);
         # the actuator block's u_max is where limits live
@@ -132,7 +134,8 @@ class PlantBlock(Block):
         v = checked_values(table, values)
         vehicle = VehicleParams.from_values({s.name: v[s.name] for s in VEHICLE_SPECS})
         return PlantConfig(vehicle=vehicle, planing_model=table["planing_model"].choice_name(v["planing_model"]),
-                           substeps=v["substeps"], initial=State(v["z0"], v["theta0"], v["w0"], v["q0"]))
+                           substeps=v["substeps"], initial=State(v["z0"], v["theta0"], v["w0"], v["q0"]),
+                           envelope=Envelope(v["envelope.immersion_ratio"], v["envelope.attack_angle_max"]))
 
     def reset(self) -> None:
         self.x = self.config.initial
@@ -143,7 +146,8 @@ class PlantBlock(Block):
 
     def advance(self, inputs: tuple, t: float, h: float) -> None:
         c = self.config
-        self.x = rk4_step(self.x, inputs[0], inputs[1], h, c.substeps, c.vehicle, c.planing_model)
+        self.x = rk4_step_in_envelope(self.x, inputs[0], inputs[1], t, h, c.substeps, c.vehicle, c.planing_model,
+                                      c.envelope)
 
     def state(self) -> dict:
         return {"x": list(self.x)}

@@ -59,6 +59,16 @@ PLANT_OPTION_SPECS: list[ParameterSpec] = [
     ParameterSpec("q0", float, 0.0, "Initial pitch rate q", "rad/s"),
 ]
 
+#: the region in which the model (1)-(15) means anything (docs/MODEL.md, "Envelope")
+ENVELOPE_SPECS: list[ParameterSpec] = [
+    ParameterSpec("envelope.immersion_ratio", float, 2.0, "Largest immersion h of the tail in the cavity wall, as a "
+                  "multiple of the body radius R (Eqs 9, 13; 2 = the whole tail diameter outside the cavity)", "1",
+                  min=0.0, min_exclusive=True, allow_inf=True),
+    ParameterSpec("envelope.attack_angle_max", float, 0.17453292519943295, "Largest body angle of attack "
+                  "atan(|w|/V) for which the steady axisymmetric cavity of Eqs (11)-(12) holds (default 10 deg)",
+                  "rad", min=0.0, min_exclusive=True, max=1.5707963267948966),
+]
+
 # ---- the controller: law, gains and initial adaptive values of Section 4 ---------------------------
 GAIN_SPECS: list[ParameterSpec] = [
     ParameterSpec("law", int, LAWS["ftc"], "Control law: 0 = adaptive FTC (23)+(31)+(32), 1 = conventional "
@@ -150,7 +160,7 @@ ACTUATOR_SPECS: list[ParameterSpec] = (
 )
 
 _TABLES = {id(specs): spec_table(specs) for specs in
-           (VEHICLE_SPECS, PLANT_OPTION_SPECS, GAIN_SPECS, NOMINAL_OPTION_SPECS, REFERENCE_SPECS, WINDOW_SPECS,
+           (VEHICLE_SPECS, PLANT_OPTION_SPECS, ENVELOPE_SPECS, GAIN_SPECS, NOMINAL_OPTION_SPECS, REFERENCE_SPECS, WINDOW_SPECS,
             OSCILLATION_SPECS, ACTUATOR_SPECS)}
 
 

@@ -10,10 +10,11 @@ The hot path is scalar ``math`` on floats: it runs four times per RK4 sub-step.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
-from .parameters import PLANING_MODELS
-from .specs import ParameterError
+from .parameters import ENVELOPE_SPECS, PLANING_MODELS, default_field
+from .specs import EnvelopeError, ParameterError
 from .vehicle import VehicleParams
 
 
@@ -173,3 +174,46 @@ def plant_outputs(x: tuple, delta_f: float, delta_c: float, p: VehicleParams,
     fp, mp = planing_force(theta, w, p, planing)
     return PlantOutputs(cavitator_angle_of_attack(w, delta_c, p), fin_angle_of_attack(w, q, delta_f, p),
                         fp, mp, planing != "off" and planing_immersion(theta, p) > 0.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# Envelope: where the model means anything (docs/MODEL.md, "Envelope")
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Envelope:
+    """Limits of the model: the tail's immersion (as a multiple of R) and the body's angle of attack."""
+
+    immersion_ratio: float = default_field(ENVELOPE_SPECS, "envelope.immersion_ratio")
+    attack_angle_max: float = default_field(ENVELOPE_SPECS, "envelope.attack_angle_max")
+
+
+def check_envelope(x: tuple, t: float, p: VehicleParams, envelope: Envelope) -> None:
+    """Raise :class:`~.specs.EnvelopeError` when the state x at time t is not finite, the tail is immersed deeper
+    than ``immersion_ratio`` R in the cavity wall (Eq 13; the planing model (9) describes a tail partly in the
+    wall) or the body's angle of attack atan(|w|/V) exceeds ``attack_angle_max`` (the cavity of (11)-(12) is
+    the steady axisymmetric one)."""
+    z, theta, w, q = x
+    for name, value in zip(("z", "theta", "w", "q"), x):
+        if not math.isfinite(value):
+            raise EnvelopeError(t, name, value, math.inf, "the state is not finite")
+    h = planing_immersion(theta, p)
+    if h > envelope.immersion_ratio * p.R:
+        raise EnvelopeError(t, "immersion h", h, envelope.immersion_ratio * p.R,
+                            f"the tail is deeper than {envelope.immersion_ratio:g} R in the cavity wall; theta = "
+                            f"{math.degrees(theta):.3g} deg")
+    attack = math.atan(abs(w) / p.V)
+    if attack > envelope.attack_angle_max:
+        raise EnvelopeError(t, "angle of attack atan(|w|/V)", attack, envelope.attack_angle_max,
+                            f"w = {w:.4g} m/s at V = {p.V:g} m/s")
+
+
+def rk4_step_in_envelope(x: tuple, delta_f: float, delta_c: float, t: float, h: float, substeps: int,
+                         p: VehicleParams, planing: str, envelope: Envelope) -> State:
+    """:func:`rk4_step` from t to t + h, the result checked by :func:`check_envelope`; the equations' own
+    failures far outside the model (a math domain error, an overflow) are reported the same way."""
+    try:
+        x_next = rk4_step(x, delta_f, delta_c, h, substeps, p, planing)
+    except (ValueError, OverflowError, ZeroDivisionError) as e:
+        raise EnvelopeError(t + h, "state", math.nan, math.nan, f"the equations are undefined there: {e}") from None
+    check_envelope(x_next, t + h, p, envelope)
+    return x_next

@@ -25,6 +25,18 @@ class ParameterError(ValueError):
         super().__init__(f"{name} = {value!r}: {reason}")
 
 
+class EnvelopeError(ValueError):
+    """The state left the region in which the model means anything (docs/MODEL.md, "Envelope").
+
+    ``time`` (s) is the end of the step that left it; ``variable``, ``value`` and ``limit`` say how.
+    """
+
+    def __init__(self, time: float, variable: str, value: float, limit: float, why: str):
+        self.time, self.variable, self.value, self.limit, self.why = time, variable, value, limit, why
+        self.reason = f"{variable} = {value:.6g}, limit {limit:.6g} ({why})"
+        super().__init__(f"left the model's envelope at t = {time!r} s: {self.reason}")
+
+
 @dataclass(frozen=True)
 class ParameterSpec:
     """One parameter of a block.

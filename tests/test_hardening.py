@@ -1,0 +1,244 @@
+"""Hardening: the FMI 2.0 state machine, a vehicle leaving the model's envelope as an outcome, no leak per
+instantiation, atomic results under SIGKILL."""
+import ctypes
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+
+from fmi_helpers import Instance
+from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
+from supercav_cosim.loop import Diverged, simulate
+from supercav_cosim.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
+MODELS = ["SupercavitatingVehicle", "AdaptiveFTCController", "ActuatorFaultInjector"]
+
+
+def _raw(inst, name, *args):
+    """The FMU's own function, its status returned (fmpy's wrappers raise)."""
+    return getattr(inst.fmu.dll, name)(inst.fmu.component, *args)
+
+
+def _setup(inst):
+    return _raw(inst, "fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
+
+
+def _enter(inst):
+    return _raw(inst, "fmi2EnterInitializationMode")
+
+
+def _exit(inst):
+    return _raw(inst, "fmi2ExitInitializationMode")
+
+
+def _get(inst):
+    vr, val = (ctypes.c_uint * 1)(inst.vr[next(v.name for v in inst.md.modelVariables if v.causality == "output"
+                                                and v.type == "Real")]), (ctypes.c_double * 1)()
+    return _raw(inst, "fmi2GetReal", vr, 1, val)
+
+
+def _set_input(inst):
+    name = next(v.name for v in inst.md.modelVariables if v.causality == "input")
+    return _raw(inst, "fmi2SetReal", (ctypes.c_uint * 1)(inst.vr[name]), 1, (ctypes.c_double * 1)(0.1))
+
+
+def _step(inst, t=0.0, h=1e-3):
+    return _raw(inst, "fmi2DoStep", ctypes.c_double(t), ctypes.c_double(h), 1)
+
+
+def _terminate(inst):
+    return _raw(inst, "fmi2Terminate")
+
+
+def _in_step(inst):
+    assert (_setup(inst), _enter(inst), _exit(inst)) == (FMI2_OK,) * 3
+
+
+def _terminated(inst):
+    _in_step(inst)
+    assert _terminate(inst) == FMI2_OK
+
+
+# (how to get there, the illegal call, the state named in the message)
+ILLEGAL = [
+    (lambda i: None, _step, "instantiated"),
+    (lambda i: None, _get, "instantiated"),
+    (lambda i: None, _exit, "instantiated"),
+    (lambda i: None, _terminate, "instantiated"),
+    (lambda i: _enter(i), _enter, "initialization mode"),
+    (lambda i: _enter(i), _setup, "initialization mode"),
+    (lambda i: _enter(i), _step, "initialization mode"),
+    (lambda i: _enter(i), _terminate, "initialization mode"),
+    (_in_step, _setup, "step complete"),
+    (_in_step, _enter, "step complete"),
+    (_in_step, _exit, "step complete"),
+    (_terminated, _step, "terminated"),
+    (_terminated, _set_input, "terminated"),
+    (_terminated, _terminate, "terminated"),
+    (_terminated, _enter, "terminated"),
+]
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_illegal_calls_are_errors_that_name_the_function_and_the_state(fmus, model):
+    for k, (prepare, call, state) in enumerate(ILLEGAL):
+        inst = Instance(fmus[model], f"i{k}")
+        prepare(inst)
+        before = len(inst.errors())
+        assert call(inst) == FMI2_ERROR, (k, call.__name__, state)
+        message = inst.errors()[before:]
+        assert message and f"not allowed in state {state}" in message[-1], (k, message)
+        assert _raw(inst, "fmi2Reset") == FMI2_OK  # still resettable, and usable again
+        _in_step(inst)
+        assert _step(inst) == FMI2_OK
+        inst.free()
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_bad_step_arguments_and_unsupported_calls_are_errors(fmus, model):
+    inst = Instance(fmus[model])
+    _in_step(inst)
+    for t, h in ((0.0, -1e-3), (0.0, math.nan), (0.0, math.inf), (0.5, 1e-3), (math.nan, 1e-3)):
+        assert _step(inst, t, h) == FMI2_ERROR, (t, h)
+    assert _raw(inst, "fmi2CancelStep") == FMI2_ERROR
+    assert any("not supported" in m for m in inst.errors())
+    assert _step(inst, 0.0, 1e-3) == FMI2_OK  # argument errors leave the instance as it was
+    inst.free()
+
+
+def test_after_a_model_failure_only_gets_state_reset_and_free_are_allowed(fmus):
+    p = Instance(fmus["SupercavitatingVehicle"])
+    _setup(p)
+    _enter(p)
+    p.set(R=0.2)  # wider than the cavity: initialisation fails
+    assert _exit(p) == FMI2_ERROR
+    assert _step(p) == FMI2_ERROR and "not allowed in state error" in p.errors()[-1]
+    assert _set_input(p) == FMI2_ERROR
+    assert _get(p) == FMI2_OK
+    assert _raw(p, "fmi2Reset") == FMI2_OK
+    _in_step(p)
+    assert _step(p) == FMI2_OK
+    p.free()
+
+
+# ---------------------------------------------------------------------------------------------
+# Divergence is an outcome
+# ---------------------------------------------------------------------------------------------
+LIMITS_25 = ["faults.fin.u_max=0.4363", "faults.cavitator.u_max=0.4363"]
+LIMITS_50 = ["faults.fin.u_max=0.8727", "faults.cavitator.u_max=0.8727"]
+
+
+def test_a_vehicle_that_leaves_the_envelope_is_reported_the_same_by_both_engines(fmus):
+    s = load_scenario(FAULTS, LIMITS_25)
+    fmu_dir = Path(fmus["SupercavitatingVehicle"]).parent
+    with pytest.raises(Diverged) as mono:
+        simulate(s, "ftc", "monolithic")
+    with pytest.raises(Diverged) as co:
+        simulate(s, "ftc", "cosim", fmu_dir=fmu_dir)
+    assert mono.value.time == co.value.time and 0.0 < mono.value.time < 1.0
+    assert "immersion h" in mono.value.reason and mono.value.reason == co.value.reason
+    a, b = mono.value.trajectory, co.value.trajectory
+    assert a.data.shape == b.data.shape and np.array_equal(a.data, b.data)  # up to t_k, bit for bit
+    assert a.time[-1] < mono.value.time
+
+
+@pytest.mark.parametrize("engine", ["monolithic", "cosim"])
+@pytest.mark.parametrize("limits", [LIMITS_25, LIMITS_50], ids=["25deg", "50deg"])
+def test_run_writes_everything_and_exits_3_when_a_vehicle_diverges(tmp_path, fmus, engine, limits):
+    """Both findings of the issue: 50 deg limits ended in a traceback (math domain error), 25 deg in a
+    'finished' run 8,783 m off."""
+    fmu_dir = Path(fmus["SupercavitatingVehicle"]).parent
+    sets = [a for kv in limits for a in ("--set", kv)]
+    r = subprocess.run([sys.executable, "-m", "supercav_cosim.run", str(FAULTS), "--out", str(tmp_path), "--engine",
+                        engine, "--fmu-dir", str(fmu_dir), "--quiet", *sets], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 3, r.stderr
+    assert "Traceback" not in r.stderr
+    lines = [l for l in r.stderr.splitlines() if l.startswith("diverged:")]
+    assert len(lines) == 2 and all("immersion h" in l for l in lines), r.stderr
+    m = json.loads((tmp_path / "paper_step_faults" / "metrics.json").read_text())
+    for law in ("ftc", "backstepping"):
+        entry = m["laws"][law]
+        assert entry["outcome"] == "diverged" and entry["diverged_at"] > 0 and "limit" in entry["reason"]
+        rows = np.loadtxt(tmp_path / "paper_step_faults" / f"{law}.csv", delimiter=",", skiprows=1, ndmin=2)
+        assert rows[-1, 0] < entry["diverged_at"] and np.all(np.isfinite(rows))
+
+
+def test_a_run_that_stays_in_the_envelope_says_ok(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "supercav_cosim.run", str(FAULTS), "--out", str(tmp_path), "--engine",
+                        "monolithic", "--quiet", "--set", "simulation.stop=1.0"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    m = json.loads((tmp_path / "paper_step_faults" / "metrics.json").read_text())
+    assert {law: e["outcome"] for law, e in m["laws"].items()} == {"ftc": "ok", "backstepping": "ok"}
+
+
+# ---------------------------------------------------------------------------------------------
+# Memory
+# ---------------------------------------------------------------------------------------------
+def test_instantiate_and_free_in_a_loop_keeps_memory_flat(fmus, tmp_path):
+    """Measured before the fix: 11 KB a cycle (6.4 KB with C-side values), from pythonfmu's findClass running the
+    slave module again on every fmi2Instantiate.  Budget: 1 KB a cycle (the issue's 10 MB for 10,000)."""
+    script = tmp_path / "cycles.py"
+    script.write_text("\n".join([
+        "import gc, sys, tempfile",
+        "from fmpy import extract, read_model_description",
+        "from fmpy.fmi2 import FMU2Slave",
+        f"path = {str(fmus['SupercavitatingVehicle'])!r}",
+        "md = read_model_description(path); d = extract(path, tempfile.mkdtemp())",
+        "def rss():",
+        "    return int(open('/proc/self/statm').read().split()[1]) * 4096",
+        "def cycle():",
+        "    f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,",
+        "                  instanceName='x')",
+        "    f.instantiate(); f.setupExperiment(startTime=0.0); f.enterInitializationMode()",
+        "    f.exitInitializationMode()",
+        "    for k in range(10): f.doStep(k * 1e-3, 1e-3)",
+        "    f.terminate(); f.freeInstance()",
+        "for _ in range(200): cycle()",
+        "gc.collect(); before = rss()",
+        "for _ in range(2000): cycle()",
+        "gc.collect(); print(rss() - before)",
+    ]))
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    growth = int(r.stdout.split()[-1])
+    assert growth <= 2000 * 1024, f"{growth / 2000:.0f} bytes a cycle"
+
+
+# ---------------------------------------------------------------------------------------------
+# Atomic results
+# ---------------------------------------------------------------------------------------------
+def test_results_survive_a_sigkill_mid_run_and_the_leftovers_are_cleaned(tmp_path):
+    out = tmp_path / "out"
+    base = [sys.executable, "-m", "supercav_cosim.run", str(FAULTS), "--out", str(out), "--engine", "monolithic",
+            "--quiet"]
+    r = subprocess.run(base + ["--set", "simulation.stop=0.5"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    folder = out / "paper_step_faults"
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    # a long run, killed once it is writing (the temporary folder exists) or, failing that, mid-simulation
+    proc = subprocess.Popen(base + ["--set", "simulation.stop=40.0"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not any(p.name.startswith(".paper_step_faults.") for p in out.iterdir()):
+        if proc.poll() is not None:
+            break
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before  # the previous results, intact
+    assert [p.name for p in out.iterdir() if not p.name.startswith(".")] == ["paper_step_faults"]
+    r = subprocess.run(base + ["--set", "simulation.stop=0.2"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["paper_step_faults"]  # leftovers of the killed run gone
