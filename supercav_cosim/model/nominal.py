@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 from .plant import planing_force
+from .specs import ParameterError
 from .vehicle import Mat2, VehicleParams, inverse2, matmul2, matvec2
 
 
@@ -20,6 +21,12 @@ class NominalModel:
 
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     planing_model: str = "paper"
+
+    def __post_init__(self) -> None:
+        # the laws (25), (31) invert C_bar = J^-1 C, and det C = k^2 n L: no fins, no control law
+        if self.vehicle.n <= 0.0:
+            raise ParameterError("n", self.vehicle.n, "must be > 0 in the nominal model: the laws (25), (31) invert "
+                                                      "C_bar, which is singular without fins")
 
     @cached_property
     def J(self) -> Mat2:

@@ -32,21 +32,21 @@ def _planing_spec(description: str) -> ParameterSpec:
 
 # ---- Table 1 of the paper, plus rho (docs/MODEL.md) ----------------------------------------------
 VEHICLE_SPECS: list[ParameterSpec] = [
-    ParameterSpec("g", float, 9.81, "Gravitational acceleration (Table 1)", "m/s2", min=0.0),
+    # bounds: generous physical ranges, so that the derived quantities of Eqs (2), (11), (12) stay finite
+    ParameterSpec("g", float, 9.81, "Gravitational acceleration (Table 1)", "m/s2", min=0.0, max=100.0),
     ParameterSpec("m", float, 2.0, "Density ratio rho_b/rho of vehicle to water (Table 1)", "1",
-                  min=0.0, min_exclusive=True),
-    ParameterSpec("R_n", float, 0.0191, "Cavitator radius (Table 1)", "m", min=0.0, min_exclusive=True),
-    ParameterSpec("R", float, 0.0508, "Vehicle radius of the cylindrical body (Table 1)", "m",
-                  min=0.0, min_exclusive=True),
-    ParameterSpec("L", float, 1.8, "Vehicle length (Table 1)", "m", min=0.0, min_exclusive=True),
+                  min=0.01, max=100.0),
+    ParameterSpec("R_n", float, 0.0191, "Cavitator radius (Table 1)", "m", min=1e-4, max=10.0),
+    ParameterSpec("R", float, 0.0508, "Vehicle radius of the cylindrical body (Table 1)", "m", min=1e-4, max=10.0),
+    ParameterSpec("L", float, 1.8, "Vehicle length (Table 1)", "m", min=1e-3, max=1000.0),
     ParameterSpec("C_x0", float, 0.82, "Cavitator drag coefficient at zero angle of attack (Table 1)", "1",
-                  min=0.0, min_exclusive=True),
+                  min=1e-3, max=10.0),
     ParameterSpec("n", float, 0.5, "Effectiveness of the fins relative to the cavitator (Table 1)", "1",
-                  min=0.0),
-    ParameterSpec("V", float, 75.0, "Forward speed, constant (Table 1)", "m/s", min=0.0, min_exclusive=True),
-    ParameterSpec("sigma", float, 0.03, "Cavitation number (Table 1)", "1", min=0.0, min_exclusive=True),
+                  min=0.0, max=100.0),
+    ParameterSpec("V", float, 75.0, "Forward speed, constant (Table 1)", "m/s", min=0.1, max=10000.0),
+    ParameterSpec("sigma", float, 0.03, "Cavitation number (Table 1)", "1", min=1e-6),
     ParameterSpec("rho", float, 1000.0, "Water density (not in the paper; docs/MODEL.md)", "kg/m3",
-                  min=0.0, min_exclusive=True),
+                  min=1.0, max=1e5),
 ]
 
 # ---- the plant's own options and initial state ---------------------------------------------------
