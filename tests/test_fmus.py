@@ -46,7 +46,7 @@ def test_model_description_is_complete(fmus, model):
     assert {u.variable.name for u in md.outputs} == {v.name for v in md.modelVariables if v.causality == "output"}
     assert {u.variable.name for u in md.initialUnknowns} == {u.variable.name for u in md.outputs}
     if model == "SupercavitatingVehicle":
-        assert by_name["V"].unit == "m/s" and float(by_name["V"].min) == 0.0
+        assert by_name["V"].unit == "m/s" and float(by_name["V"].min) == 0.1
         assert by_name["theta"].unit == "rad"
         deps = {u.variable.name: [d.name for d in u.dependencies] for u in md.outputs}
         assert deps["alpha_c"] == ["delta_c"] and deps["alpha_f"] == ["delta_f"] and deps["z"] == []

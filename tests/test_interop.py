@@ -130,7 +130,7 @@ def test_ecos_runs_the_ssp_like_the_jacobi_master(system_dir, jacobi):
 
 
 def test_a_user_built_plant_in_the_ssp_still_runs_in_libcosim(system_dir, tmp_path):
-    """Replace the plant in the SSP by a plant built by a user: another default speed (70 m/s) and an extra
+    """Replace the plant in the SSP by a plant built by a user: another default density ratio (2.1) and an extra
     parameter declared first, so every value reference differs.  libcosim wires by connector name, so the
     loop still runs, and gives what the project's master gives with that plant."""
     slave = tmp_path / "my_vehicle.py"
@@ -142,7 +142,7 @@ def test_a_user_built_plant_in_the_ssp_still_runs_in_libcosim(system_dir, tmp_pa
         "",
         "class UserPlant(PlantBlock):",
         "    PARAMETERS = [ParameterSpec('hull_id', float, 7.0, 'A parameter of the user, first in the list')] + [",
-        "        ParameterSpec(**{**s.__dict__, 'default': 70.0}) if s.name == 'V' else s for s in PlantBlock.PARAMETERS]",
+        "        ParameterSpec(**{**s.__dict__, 'default': 2.1}) if s.name == 'm' else s for s in PlantBlock.PARAMETERS]",
         "",
         "    @classmethod",
         "    def configure(cls, values):",

@@ -21,7 +21,8 @@ PARAMS = {"SupercavitatingVehicle": {"theta0": -0.0174533, "w0": 3.0, "q0": 0.01
 
 def _inputs(block, k):
     """Inputs that change every step (the controller's external-reference inputs stay 0)."""
-    base = (0.3 * math.sin(0.7 * k), -0.1 * math.cos(0.3 * k), 2.0 - 0.01 * k, 0.02 * math.sin(k))
+    # small deflections for the plant (the first two inputs): it stays in the model's envelope
+    base = (0.03 * math.sin(0.7 * k), -0.01 * math.cos(0.3 * k), 2.0 - 0.01 * k, 0.02 * math.sin(k))
     return tuple(base[i] if i < len(base) else 0.0 for i in range(len(block.INPUTS)))
 
 

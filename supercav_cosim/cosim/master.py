@@ -304,28 +304,30 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
             for n in insts for i, c in enumerate(cn for cn in system.connections if cn.target == n)]
     for n, inst in insts.items():
         inst.sources = [(src.out_val, si, ti) for src, si, target, ti in plan if target is inst]
-    # recording: each step appends a copy of every recording buffer (bytes, the cheapest copy from Python);
-    # the columns are picked out of them once at the end
-    recorders = []   # (history list, buffer as bytes, dtype, buffer positions, column positions)
+    # recording: each step appends every recording buffer to a bytearray (the cheapest copy from Python, and
+    # 8 bytes a value); the columns are picked out of them once at the end
+    recorders = []   # (history bytearray, buffer as bytes, dtype, buffer positions, column positions)
     for inst in insts.values():
         for buf, dtype, names_ in ((inst.rec_val, np.float64, reads[inst.name]),
                                    (inst.rec_bool, np.int32, bools[inst.name])):
             pairs = [(names_.index(col.split(".", 1)[1]), j) for j, col in enumerate(record)
                      if col.split(".", 1)[0] == inst.name and col.split(".", 1)[1] in names_]
             if pairs:
-                recorders.append(([], memoryview(buf).cast("B"), dtype, [p[0] for p in pairs], [p[1] for p in pairs]))
-    record_appends = [(history.append, view) for history, view, *_ in recorders]
+                recorders.append((bytearray(), memoryview(buf).cast("B"), dtype, [p[0] for p in pairs],
+                                  [p[1] for p in pairs]))
+    record_appends = [(history.extend, view) for history, view, *_ in recorders]
 
     def store_row() -> None:
-        for append, view in record_appends:
-            append(view.tobytes())
+        for extend, view in record_appends:
+            extend(view)
 
     def assemble(rows: int) -> Trajectory:
         """The first ``rows`` recorded rows as a table."""
         data = np.empty((rows, 1 + len(record)))
         data[:, 0] = grid[:rows]
         for history, view, dtype, buf_pos, col_pos in recorders:
-            table = np.frombuffer(b"".join(history[:rows]), dtype=dtype).reshape(rows, -1)
+            table = np.frombuffer(history, dtype=dtype, count=rows * (view.nbytes // np.dtype(dtype).itemsize))
+            table = table.reshape(rows, -1)
             data[:, [1 + j for j in col_pos]] = table[:, buf_pos]
         return Trajectory(["time"] + record, data)
 
