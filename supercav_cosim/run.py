@@ -117,6 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except Exception as e:  # noqa: BLE001 - a bug, still reported in one line (the tests fail on exit 1)
+        print(f"error: internal error: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
     return EXIT_DIVERGED if diverged else 0
 
 

@@ -1023,46 +1023,22 @@ static int set_value(ShimComponent *s, fmi2ValueReference vr, const Variable *v,
 
 #define FAST(c) ((c) && S(c)->attached && S(c)->values)
 
-FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
-{
-    REQUIRE(c, "fmi2SetReal", LEGAL_SET);
-    if (!FAST(c)) FORWARD(c, real_fmi2SetReal(S(c)->inner, vr, nvr, value));
-    ShimComponent *s = S(c);
-    fmi2Status status = fmi2OK;
-    for (size_t i = 0; i < nvr; ++i) {
-        const Variable *v = variable(s, "fmi2SetReal", vr[i], TYPE_REAL);
-        if (!v || !set_value(s, vr[i], v, value[i])) status = fmi2Error;
+#define FAST_SET(name, type_code, ctype)                                                                  \
+    FMI2_Export fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const ctype value[]) \
+    {                                                                                                      \
+        REQUIRE(c, #name, LEGAL_SET);                                                                      \
+        if (!FAST(c)) FORWARD(c, real_##name(S(c)->inner, vr, nvr, value));                                \
+        ShimComponent *s = S(c);                                                                           \
+        fmi2Status status = fmi2OK;                                                                        \
+        for (size_t i = 0; i < nvr; ++i) {                                                                 \
+            const Variable *v = variable(s, #name, vr[i], type_code);                                      \
+            if (!v || !set_value(s, vr[i], v, (double)value[i])) status = fmi2Error;                       \
+        }                                                                                                  \
+        return status;                                                                                     \
     }
-    return status;
-}
-
-FMI2_Export fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                      const fmi2Integer value[])
-{
-    REQUIRE(c, "fmi2SetInteger", LEGAL_SET);
-    if (!FAST(c)) FORWARD(c, real_fmi2SetInteger(S(c)->inner, vr, nvr, value));
-    ShimComponent *s = S(c);
-    fmi2Status status = fmi2OK;
-    for (size_t i = 0; i < nvr; ++i) {
-        const Variable *v = variable(s, "fmi2SetInteger", vr[i], TYPE_INTEGER);
-        if (!v || !set_value(s, vr[i], v, (double)value[i])) status = fmi2Error;
-    }
-    return status;
-}
-
-FMI2_Export fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                      const fmi2Boolean value[])
-{
-    REQUIRE(c, "fmi2SetBoolean", LEGAL_SET);
-    if (!FAST(c)) FORWARD(c, real_fmi2SetBoolean(S(c)->inner, vr, nvr, value));
-    ShimComponent *s = S(c);
-    fmi2Status status = fmi2OK;
-    for (size_t i = 0; i < nvr; ++i) {
-        const Variable *v = variable(s, "fmi2SetBoolean", vr[i], TYPE_BOOLEAN);
-        if (!v || !set_value(s, vr[i], v, (double)value[i])) status = fmi2Error;
-    }
-    return status;
-}
+FAST_SET(fmi2SetReal, TYPE_REAL, fmi2Real)
+FAST_SET(fmi2SetInteger, TYPE_INTEGER, fmi2Integer)
+FAST_SET(fmi2SetBoolean, TYPE_BOOLEAN, fmi2Boolean)
 
 /* 1 when the buffer holds the value of every requested variable of the type; 0 when an output among them
    may be stale, so that the slave must compute the outputs first; -1 on an unknown or mistyped reference */
