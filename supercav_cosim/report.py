@@ -110,6 +110,50 @@ def _adaptive_figure(path: Path, tr: Trajectory) -> None:
     plt.close(fig)
 
 
+def scenario_figure(path: Path, scenario: Scenario, runs: dict[str, Trajectory],
+                    outcomes: dict[str, dict] | None = None) -> Path:
+    """One figure of a run (``run --plot``): z, theta, w, q against their references, the commanded and applied
+    deflections, rho_hat; every law overlaid; the fault onset and any divergence marked."""
+    plt = _plt()
+    fig, axes = plt.subplots(3, 3, figsize=(15, 9), sharex=True)
+    onset = scenario.faults.event_times()
+    panels = [(axes[0][0], "z"), (axes[0][1], "theta"), (axes[1][0], "w"), (axes[1][1], "q")]
+    for law, tr in runs.items():
+        for ax, sig in panels:
+            col, ref, label, k = SIGNALS[sig]
+            line, = ax.plot(tr.time, k * tr[col], lw=1.0, label=law)
+            ax.plot(tr.time, k * tr[ref], "--", lw=0.8, color=line.get_color(), alpha=0.7)
+            ax.set_ylabel(label)
+        for ax, col, label in ((axes[0][2], "fin", "fin [deg]"), (axes[1][2], "cavitator", "cavitator [deg]")):
+            c = "f" if col == "fin" else "c"
+            line, = ax.plot(tr.time, np.degrees(tr[f"controller.delta_{c}_cmd"]), lw=0.8, label=f"{law} command")
+            ax.plot(tr.time, np.degrees(tr[f"faults.delta_{c}"]), "--", lw=0.8, color=line.get_color(),
+                    label=f"{law} applied")
+            ax.set_ylabel(label)
+        for ax, col in ((axes[2][0], "controller.rho_hat_1"), (axes[2][1], "controller.rho_hat_2")):
+            ax.plot(tr.time, tr[col], lw=1.0, label=law)
+            ax.set_ylabel(col.split(".")[1])
+        if outcomes and outcomes.get(law, {}).get("outcome") == "diverged":
+            for ax in [a for row in axes for a in row][:-1]:
+                ax.axvline(outcomes[law]["diverged_at"], color="red", lw=0.8, ls="-.")
+    for ax in [a for row in axes for a in row][:-1]:
+        if onset:
+            ax.axvline(onset[0], color="grey", lw=0.8, ls=":")
+        ax.grid(alpha=0.3)
+    axes[2][2].axis("off")
+    axes[2][2].text(0.0, 0.5, "dashed: reference (states) or applied deflection\ndotted grey: fault onset\n"
+                    "dash-dot red: left the model's envelope", fontsize=9)
+    for ax in (axes[0][0], axes[0][2], axes[2][0]):
+        ax.legend(fontsize=7)
+    for ax in axes[-1][:2]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(f"{scenario.name}: {scenario.description}"[:150], fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
 def write_figures(out: Path, results) -> list[str]:
     """The PNGs; returns their file names in figure order."""
     out.mkdir(parents=True, exist_ok=True)

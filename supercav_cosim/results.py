@@ -14,7 +14,7 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -80,13 +80,14 @@ def _remove_leftovers(out_dir: Path, name: str) -> None:
 
 
 def write_results(out_dir: str | Path, scenario: Scenario, trajectories: Mapping[str, Trajectory],
-                  extra: Mapping[str, Any] | None = None, outcomes: Mapping[str, Mapping[str, Any]] | None = None
-                  ) -> Path:
+                  extra: Mapping[str, Any] | None = None, outcomes: Mapping[str, Mapping[str, Any]] | None = None,
+                  also: Callable[[Path], Any] | None = None) -> Path:
     """Write ``out_dir/<scenario>/<law>.csv`` and ``metrics.json``; return the result folder.
 
     Everything goes to a temporary folder beside the target (``.<scenario>.<pid>.*``), which then takes the
     target's place in one atomic exchange, so a run killed at any moment leaves either the old results or the
-    new ones, never a mix or none; the next run removes the temporary folders of killed runs.
+    new ones, never a mix or none; the next run removes the temporary folders of killed runs.  ``also``, if given,
+    writes more files into the folder before it takes the target's place (``run --plot``'s figure).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -100,6 +101,8 @@ def write_results(out_dir: str | Path, scenario: Scenario, trajectories: Mapping
             write_csv(tmp / f"{law}.csv", traj)
             metrics["laws"][law] = {**(outcomes or {}).get(law, {"outcome": "ok"}), **law_metrics(traj, scenario, law)}
         (tmp / "metrics.json").write_text(json.dumps(_clean(metrics), indent=2) + "\n", encoding="utf-8")
+        if also is not None:
+            also(tmp)
         if target.exists() and _exchange(tmp, target):
             shutil.rmtree(tmp, ignore_errors=True)  # now the old results
         else:

@@ -38,13 +38,15 @@ def _parser() -> argparse.ArgumentParser:
                    help="co-simulation coupling order (default: the scenario's, else gauss-seidel)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set plant.sigma=0.031 (repeatable)")
+    p.add_argument("--plot", action="store_true", help="also write DIR/<scenario>/<scenario>.png: the states "
+                   "against their references, the deflections and rho_hat of every law, the fault onset marked")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return p
 
 
 def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupling: str | None = None,
                  overrides: list[str] | tuple[str, ...] = (), quiet: bool = True,
-                 fmu_dir: str | Path | None = None) -> Path:
+                 fmu_dir: str | Path | None = None, plot: bool = False) -> Path:
     """Load a scenario, simulate every one of its laws and write the results.
 
     Parameters
@@ -63,6 +65,8 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
         Print nothing but errors.
     fmu_dir : str or Path, optional
         Where the FMUs are (default ``build/``).
+    plot : bool
+        Also write ``<scenario>.png`` (report.scenario_figure) into the result folder.
 
     Returns
     -------
@@ -93,7 +97,13 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
             outcomes[law] = {"outcome": "diverged", "diverged_at": d.time, "reason": d.reason}
     extra = {"engine": engine, "coupling": coupling if engine == "cosim" else None,
              "wall_time_s": round(time.perf_counter() - t0, 3)}
-    return write_results(out, scenario, trajectories, extra, outcomes)
+    figure = None
+    if plot:
+        from .report import scenario_figure
+
+        def figure(folder: Path) -> None:
+            scenario_figure(folder / f"{scenario.name}.png", scenario, trajectories, outcomes)
+    return write_results(out, scenario, trajectories, extra, outcomes, also=figure)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -101,7 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     diverged = 0
     try:
         for path in args.scenarios:
-            folder = run_scenario(path, args.out, args.engine, args.coupling, args.set, args.quiet, args.fmu_dir)
+            folder = run_scenario(path, args.out, args.engine, args.coupling, args.set, args.quiet, args.fmu_dir,
+                                  args.plot)
             if not args.quiet:
                 print(f"{path}: results in {folder}/")
             for law, m in json.loads((folder / "metrics.json").read_text(encoding="utf-8"))["laws"].items():

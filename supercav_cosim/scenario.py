@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .model.blocks import ControllerBlock, ControllerConfig, FaultBlock, FaultConfig, PlantBlock, PlantConfig
-from .model.parameters import LAWS
+from .model.parameters import LAWS, REFERENCE_KINDS
 from .model.specs import ParameterError, ParameterSpec
 
 PLANT_TABLE = PlantBlock.table()
@@ -243,10 +243,10 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
         if k.startswith("reference."):
             raise ScenarioError(source, f"controller.{k}", v, "set the reference in the [reference] table")
     ref_given = _flatten(raw.get("reference", {}))
-    if ref_given.get("kind") == "external":
-        raise ScenarioError(source, "reference.kind", "external", "a scenario needs a built-in reference")
     controller_values = _params(source, "controller", CONTROLLER_TABLE, controller_given)
     reference_values = _params(source, "reference", CONTROLLER_TABLE, ref_given, rename=lambda k: f"reference.{k}")
+    if reference_values["reference.kind"] == REFERENCE_KINDS["external"]:  # given by name or by its code
+        raise ScenarioError(source, "reference.kind", ref_given.get("kind"), "a scenario needs a built-in reference")
     controller_values.update({k: v for k, v in reference_values.items() if k.startswith("reference.")})
     controller_values.pop("law")
     fault_values = _params(source, "faults", FAULT_TABLE, _flatten(raw.get("faults", {})))

@@ -23,6 +23,7 @@ repeat their last values.
 """
 from __future__ import annotations
 
+import atexit
 import ctypes
 import shutil
 import sys
@@ -44,16 +45,34 @@ from .trajectory import Trajectory
 # ---------------------------------------------------------------------------------------------
 # Running
 # ---------------------------------------------------------------------------------------------
+#: FMUs extracted by this process: (path, size, mtime) -> folder.  An FMU is extracted once per process, not
+#: per run: a campaign's worker runs thousands of cases, and an instance freed in a folder is reused by the
+#: FMU's shim for the next one instantiated from the same folder (fmi/native/fmu_shim.c)
+_EXTRACTED: dict[tuple, str] = {}
+_EXTRACT_ROOT: list[Path] = []
+
+
+def _extracted(fmu: Path) -> str:
+    st = fmu.stat()
+    key = (str(fmu.resolve()), st.st_size, st.st_mtime_ns)
+    if key not in _EXTRACTED or not Path(_EXTRACTED[key], "modelDescription.xml").is_file():
+        if not _EXTRACT_ROOT:
+            _EXTRACT_ROOT.append(Path(tempfile.mkdtemp(prefix="supercav_fmus_")))
+            atexit.register(shutil.rmtree, _EXTRACT_ROOT[0], True)
+        _EXTRACTED[key] = extract(str(fmu), str(_EXTRACT_ROOT[0] / f"{len(_EXTRACTED)}_{fmu.stem}"))
+    return _EXTRACTED[key]
+
+
 class _Instance:
     """An instantiated component with its value references and buffers resolved once."""
 
-    def __init__(self, comp: Component, unzip_root: Path, messages: list):
+    def __init__(self, comp: Component, messages: list):
         if not Path(comp.fmu).is_file():
             raise CosimError(f"{comp.name}: no such FMU {comp.fmu}")
         self.name = comp.name
         self.md = read_model_description(str(comp.fmu))
         self.vars = {v.name: v for v in self.md.modelVariables}
-        self.dir = extract(str(comp.fmu), str(unzip_root / comp.name))
+        self.dir = _extracted(Path(comp.fmu))
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=comp.name)
 
@@ -246,11 +265,10 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
         raise CosimError(f"duplicate component names in {names}")
     grid = communication_points(start, stop, step, events)
     messages: list[str] = []
-    tmp = Path(tempfile.mkdtemp(prefix="supercav_cosim_"))
     insts: dict[str, _Instance] = {}
     try:
         for comp in system.components:
-            insts[comp.name] = _Instance(comp, tmp, messages)
+            insts[comp.name] = _Instance(comp, messages)
         for c in system.connections:
             for side, causality, var in ((c.source, "output", c.output), (c.target, "input", c.input)):
                 if side not in insts:
@@ -275,7 +293,6 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
             # an FMU in an error state may refuse to terminate (its status is not checked); it is freed anyway
             inst.dll.fmi2Terminate(inst.c)
             inst.fmu.freeInstance()   # fmi2FreeInstance, then the shared library is unloaded
-        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _run(insts: dict[str, _Instance], system: System, grid: list[float], coupling: str, record: list[str],

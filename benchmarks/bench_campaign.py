@@ -1,0 +1,71 @@
+"""Benchmark of the campaign runner: cases per second with 1 and 2 local workers, and the cost per case
+beyond the run itself.
+
+    python benchmarks/bench_campaign.py [--cases N] [--stop S] [--engine cosim|monolithic]
+
+A grid of N cases of paper_step_faults (fin effectiveness offsets, S simulated seconds, both laws) is run by
+the campaign runner with 1 and then 2 workers into fresh folders, and the same cases one after another
+in-process through run.run_scenario (the run itself).  Targets (issue 12): speed-up with 2 workers >= 1.8 x;
+overhead per case <= 5 %.
+"""
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from supercav_cosim.campaign import cases, load_campaign, overrides, run_campaign  # noqa: E402
+from supercav_cosim.fmus import build_fmus, fmus_are_current  # noqa: E402
+from supercav_cosim.project import BUILD_DIR  # noqa: E402
+from supercav_cosim.run import run_scenario  # noqa: E402
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--cases", type=int, default=16)
+    p.add_argument("--stop", type=float, default=5.0)
+    p.add_argument("--engine", choices=("cosim", "monolithic"), default="cosim")
+    args = p.parse_args()
+    if args.engine == "cosim" and not fmus_are_current(BUILD_DIR):
+        build_fmus(BUILD_DIR)
+    tmp = Path(tempfile.mkdtemp(prefix="bench_campaign_"))
+
+    def grid(n, name):
+        offsets = [round(0.3 + 0.7 * k / max(1, n - 1), 6) for k in range(n)]
+        (tmp / name).write_text(
+            f'scenario = "{ROOT / "scenarios" / "paper_step_faults.toml"}"\n[grid]\n"simulation.stop" = [{args.stop}]\n'
+            f'"faults.fin.effectiveness.offset" = {offsets}\n'
+            '[success]\n"max_abs_error.z" = { window = [4.0, 5.0], below = 0.05 }\n', encoding="utf-8")
+        return load_campaign(tmp / name)
+
+    campaign, double = grid(args.cases, "c.toml"), grid(2 * args.cases, "d.toml")
+    walls = {}
+    for workers, c, key in ((1, campaign, 1), (2, campaign, 2), (1, double, "1x2")):
+        t0 = time.perf_counter()
+        run_campaign(c, tmp / f"w{key}", workers=workers, engine=args.engine)
+        walls[key] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for k, values in enumerate(cases(campaign)):
+        run_scenario(campaign.scenario, tmp / "alone" / str(k), args.engine, overrides=overrides(campaign, values),
+                     fmu_dir=str(BUILD_DIR) if args.engine == "cosim" else None)
+    alone = time.perf_counter() - t0
+    n = len(cases(campaign))
+    print(f"{n} cases of paper_step_faults ({args.stop:g} s, ftc and backstepping), engine {args.engine}")
+    print(f"runs alone, one after another  {alone:7.2f} s   {n / alone:6.2f} cases/s")
+    for w in (1, 2):
+        t = walls[w]
+        print(f"campaign, {w} worker{'s' if w > 1 else ' '}             {t:7.2f} s   {n / t:6.2f} cases/s")
+    print(f"campaign, 1 worker, {2 * n} cases     {walls['1x2']:7.2f} s")
+    print(f"speed-up with 2 workers        {walls[1] / walls[2]:7.2f} x   (target >= 1.8 x)")
+    per_case = (walls["1x2"] - walls[1]) / n   # what one more case costs the campaign
+    fixed = walls[1] - n * per_case             # what the campaign costs once (pool, imports, summary)
+    print(f"a case in the campaign         {per_case:7.3f} s, run alone {alone / n:.3f} s: overhead per case "
+          f"{100 * (per_case * n / alone - 1):.1f} % (target <= 5 %); once per campaign {fixed:.2f} s (the worker "
+          f"processes, their imports, cases.csv, summary.md and its plot)")
+
+
+if __name__ == "__main__":
+    main()
