@@ -109,7 +109,7 @@ def c_call_costs(fmu_dir: Path) -> dict:
 def gauss_seidel_breakdown(scenario, law, fmu_dir, steps):
     """Per step of the Gauss-Seidel loop, microseconds in each kind of master method (timed around each call,
     so each figure includes about 0.1 us of the timer itself)."""
-    acc, count = {}, {}
+    acc = {}
     originals = {}
     for name in ("pull", "set_inputs", "keep_for_record", "do_step", "read_outputs"):
         originals[name] = orig = getattr(master._Instance, name)

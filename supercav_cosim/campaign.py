@@ -497,7 +497,7 @@ def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
         fig.tight_layout()
         fig.savefig(out / "heatmap.png", dpi=90)
         plt.close(fig)
-        lines += ["", f"![heatmap](heatmap.png)", ""]
+        lines += ["", "![heatmap](heatmap.png)", ""]
     else:
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))
         for law in laws:

@@ -97,13 +97,10 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
             outcomes[law] = {"outcome": "diverged", "diverged_at": d.time, "reason": d.reason}
     extra = {"engine": engine, "coupling": coupling if engine == "cosim" else None,
              "wall_time_s": round(time.perf_counter() - t0, 3)}
-    figure = None
-    if plot:
+    def figure(folder: Path) -> None:
         from .report import scenario_figure
-
-        def figure(folder: Path) -> None:
-            scenario_figure(folder / f"{scenario.name}.png", scenario, trajectories, outcomes)
-    return write_results(out, scenario, trajectories, extra, outcomes, also=figure)
+        scenario_figure(folder / f"{scenario.name}.png", scenario, trajectories, outcomes)
+    return write_results(out, scenario, trajectories, extra, outcomes, also=figure if plot else None)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -3,7 +3,6 @@ instantiation, atomic results under SIGKILL."""
 import ctypes
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -12,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy.fmi1 import FMICallException
 
 from fmi_helpers import Instance
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK

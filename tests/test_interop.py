@@ -6,7 +6,6 @@ in Jacobi order is the matching reference.  One difference in bookkeeping, not i
 records a sampled FMU's output after the step that produced it, at t_k+1, while the project's row k holds
 the value applied from t_k; the controller's columns are therefore compared one row shifted.
 """
-import shutil
 import subprocess
 import sys
 import zipfile

@@ -1,5 +1,4 @@
 """References: the set-point of the step experiment and the continuous tracking (43) as read in MODEL-NOTES."""
-import math
 
 import pytest
 

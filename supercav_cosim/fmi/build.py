@@ -214,7 +214,7 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, run
         else:
             runtime_files = {"resources/python.cfg": runtimes.system_config()}
         final = out / f"{model}.fmu"
-        partial = out / f".{model}.fmu.tmp"
+        partial = out / f".{model}.{os.getpid()}.fmu.tmp"  # several processes may build the same FMUs
         tool = f"supercav-cosim {__version__} (PythonFMU 0.7.0)"
         try:
             _write_fmu(raw, partial, model, block, tool, runtime, runtime_files, shim, export_lib)

@@ -16,7 +16,7 @@ x1d' = A x1d + x2d (Section 3.2): theta_d = (w_d - z_d')/V and q_d = theta_d' = 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping, NamedTuple
 
 from .parameters import REFERENCE_SPECS, default_field

@@ -7,7 +7,7 @@ one instance, so a model mismatch is one edit of one of them.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from functools import cached_property
 from typing import Any, Mapping
 
