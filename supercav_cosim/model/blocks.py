@@ -72,6 +72,17 @@ class Block:
         """Back to the configured initial memory."""
         raise NotImplementedError
 
+    def _sample(self, inputs: tuple, t: float) -> Any:
+        """A sampled block's sample at t, computed by ``_compute_sample`` once for the same inputs tuple and
+        time (``outputs`` then ``advance``); ``self._last = None`` forgets it when the memory changes."""
+        last = self._last
+        if last is None or last[0] is not inputs or last[1] != t:
+            last = self._last = (inputs, t, self._compute_sample(inputs, t))
+        return last[2]
+
+    def _compute_sample(self, inputs: tuple, t: float) -> Any:
+        raise NotImplementedError
+
     def outputs(self, inputs: tuple, t: float) -> tuple:
         raise NotImplementedError
 
@@ -243,13 +254,10 @@ class ControllerBlock(Block):
         self.rho_hat = self.config.gains.rho_hat0
         self._last: tuple | None = None
 
-    def _sample(self, inputs: tuple, t: float) -> tuple[ControlSample, RefSample]:
-        last = self._last
-        if last is None or last[0] is not inputs or last[1] != t:
-            cfg = self.config
-            ref = external_sample(*inputs[4:14]) if cfg.reference.kind == "external" else cfg.reference_at(t)
-            last = self._last = (inputs, t, cfg.sample(inputs[:4], ref, self.rho_hat), ref)
-        return last[2], last[3]
+    def _compute_sample(self, inputs: tuple, t: float) -> tuple[ControlSample, RefSample]:
+        cfg = self.config
+        ref = external_sample(*inputs[4:14]) if cfg.reference.kind == "external" else cfg.reference_at(t)
+        return cfg.sample(inputs[:4], ref, self.rho_hat), ref
 
     def outputs(self, inputs: tuple, t: float) -> tuple:
         sample, ref = self._sample(inputs, t)
@@ -324,11 +332,8 @@ class FaultBlock(Block):
         self.memory = (ActuatorState(), ActuatorState())
         self._last: tuple | None = None
 
-    def _sample(self, inputs: tuple, t: float):
-        last = self._last
-        if last is None or last[0] is not inputs or last[1] != t:
-            last = self._last = (inputs, t, *self.config.output(inputs, t, self.memory))
-        return last[2], last[3]
+    def _compute_sample(self, inputs: tuple, t: float):
+        return self.config.output(inputs, t, self.memory)
 
     def outputs(self, inputs: tuple, t: float) -> tuple:
         (fin, cav), _ = self._sample(inputs, t)
