@@ -55,6 +55,8 @@ TIME_RELATIVE_TOLERANCE = 1e-9
 #: (fmi/native/fmu_shim.c STATE_*; keep the two in step).  "error": the model failed; only gets, FMU state,
 #: reset and free are then legal
 MODES = ("instantiated", "initialization", "step", "error", "terminated")
+#: the mode slot's value in step mode, which every step and every refresh reads
+_STEP = float(MODES.index("step"))
 #: the native shim's Python module, by shim path (one per FMU binary)
 _SHIM_MODULES: dict[str, Any] = {}
 #: references to the slave modules' globals, one per class statement run (see BlockSlave.__init_subclass__)
@@ -212,9 +214,10 @@ class BlockSlave(Fmi2Slave):
         if isinstance(value, float) and not math.isfinite(value):
             self.error(f"input {sig.name} = {value!r}: not finite; the previous value {self._buf[vr]!r} is kept")
             return
-        if (sig.min is not None and value < sig.min) or (sig.max is not None and value > sig.max):
-            self.error(f"input {sig.name} = {value!r}: outside [{sig.min:g}, {sig.max:g}]; the previous value "
-                       f"{self._buf[vr]!r} is kept")
+        reason = (f"must be >= {sig.min:g}" if sig.min is not None and value < sig.min else
+                  f"must be <= {sig.max:g}" if sig.max is not None and value > sig.max else None)
+        if reason:  # the shim's wording (fmu_shim.c set_value)
+            self.error(f"input {sig.name} = {value!r}: {reason}; the previous value {self._buf[vr]!r} is kept")
             return
         self._buf[vr] = float(value)
         self._buf[self._stale_slot] = 1.0
@@ -247,27 +250,21 @@ class BlockSlave(Fmi2Slave):
 
     def _refresh_outputs(self) -> None:
         """What the shim calls before it answers a get of outputs that may be stale."""
-        if self._buf[self._mode_slot] == 2.0 and not self.block.SAMPLED:  # step mode: the common case, quickly
-            try:
-                self._write_outputs(self.model.outputs(tuple(self._buf[self._in_lo:self._in_hi]), self.time))
-            except Exception as e:  # noqa: BLE001 - nothing may escape to the host
-                self.error(f"computing outputs failed: {type(e).__name__}: {e}", fatal_to_instance=True)
-        else:
-            self._guard("computing outputs", self._current_outputs)
+        self._guard("computing outputs", self._current_outputs)
 
     def _current_outputs(self) -> memoryview:
         """The outputs now, computed and written to the buffer when they may be stale (the one place that
         computes them outside a step)."""
         buf = self._buf
         if buf[self._stale_slot]:
-            mode = self.mode
-            if mode in ("instantiated", "initialization"):
-                # before the first step: from the current parameters, at the start time
+            mode = buf[self._mode_slot]
+            if mode == _STEP:  # a continuous block after its inputs changed; a sampled one holds its sample
+                if not self.block.SAMPLED:
+                    self._write_outputs(self.model.outputs(self._inputs(), self.time))
+            elif mode < _STEP:  # before the first step: from the current parameters, at the start time
                 self.model = self.block.from_values(self.parameter_values(), self.start_time)
                 self._write_outputs(self.model.outputs(self._inputs(), self.time))
-            elif mode == "step" and not self.block.SAMPLED:
-                self._write_outputs(self.model.outputs(self._inputs(), self.time))
-            # a sampled block in step mode holds the outputs of its last sample; in error mode they stay
+            # in error and terminated mode the outputs stay as they are
         return buf[self._out_lo:self._out_hi]
 
     # ---- life cycle ----------------------------------------------------------------------------
@@ -292,7 +289,7 @@ class BlockSlave(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         t, h, now = float(current_time), float(step_size), self.time
-        if self._buf[self._mode_slot] != 2.0:  # MODES.index("step"), read on every step
+        if self._buf[self._mode_slot] != _STEP:
             self.error(f"fmi2DoStep at t = {t!r}: the instance is not initialised or is in an error state",
                        fatal_to_instance=self.mode == "error")
             return False
@@ -304,7 +301,7 @@ class BlockSlave(Fmi2Slave):
             return False
         try:
             model = self.model
-            inputs = tuple(self._buf[self._in_lo:self._in_hi])
+            inputs = self._inputs()
             if self.block.SAMPLED:
                 held = model.outputs(inputs, t)
                 model.advance(inputs, t, h)
