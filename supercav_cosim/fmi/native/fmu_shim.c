@@ -67,8 +67,6 @@ static char load_error[8192] = "";
 /* ---- the variables (resources/variables.tsv) -------------------------------------------------------- */
 enum { TYPE_REAL, TYPE_INTEGER, TYPE_BOOLEAN };
 enum { CAUSALITY_PARAMETER, CAUSALITY_INPUT, CAUSALITY_OUTPUT };
-/* the slave's modes, as it stores them in the buffer's mode slot (fmi/slave.py MODES) */
-enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEP, MODE_ERROR };
 
 typedef struct {
     int type;
@@ -990,7 +988,7 @@ static int set_value(ShimComponent *s, fmi2ValueReference vr, const Variable *v,
         shim_error(s, "output %s cannot be set; value %s not applied", v->name, text);
         return 0;
     }
-    if (v->causality == CAUSALITY_PARAMETER && (mode == MODE_STEP || mode == MODE_ERROR)) {
+    if (v->causality == CAUSALITY_PARAMETER && (mode == STATE_STEP_COMPLETE || mode == STATE_ERROR)) {
         VALUE_TEXT();
         shim_error(s, "parameter %s is fixed after initialisation; value %s not applied", v->name, text);
         return 0;
@@ -1017,7 +1015,7 @@ static int set_value(ShimComponent *s, fmi2ValueReference vr, const Variable *v,
 #undef VALUE_TEXT
     s->values[vr] = x;
     /* outputs follow the inputs (and, before the first step, the parameters) until they are computed again */
-    if (mode != MODE_STEP || !block_sampled) STALE_SLOT(s) = 1.0;
+    if (mode != STATE_STEP_COMPLETE || !block_sampled) STALE_SLOT(s) = 1.0;
     return 1;
 }
 
@@ -1046,12 +1044,12 @@ static int buffer_is_current(ShimComponent *s, const char *function, const fmi2V
                              int type)
 {
     const int mode = MODE_SLOT(s);
-    const int stale = STALE_SLOT(s) != 0.0 && mode != MODE_ERROR;
+    const int stale = STALE_SLOT(s) != 0.0 && mode != STATE_ERROR;
     int current = 1;
     for (size_t i = 0; i < nvr; ++i) {
         const Variable *v = variable(s, function, vr[i], type);
         if (!v) return -1;
-        if (stale && v->causality == CAUSALITY_OUTPUT && (mode != MODE_STEP || (!block_sampled && v->feedthrough)))
+        if (stale && v->causality == CAUSALITY_OUTPUT && (mode != STATE_STEP_COMPLETE || (!block_sampled && v->feedthrough)))
             current = 0;
     }
     return current;
