@@ -316,6 +316,8 @@ def _flatten(law_metrics: Mapping[str, Any]) -> dict[str, Any]:
     for key in ("final_error", "iae", "recovery_time", "peak_deflection"):
         for s, v in (law_metrics.get(key) or {}).items():
             row[f"{key}.{s}"] = v
+    for s, v in law_metrics.get("max_abs_error_run", {}).items():  # max_abs_error.z: the whole run
+        row[f"max_abs_error.{s}"] = v
     for w in law_metrics.get("max_abs_error", []):
         for s in SIGNALS:
             row[f"max_abs_error[{w['window'][0]:g},{w['window'][1]:g}].{s}"] = w.get(s)

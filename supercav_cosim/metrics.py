@@ -52,6 +52,7 @@ def law_metrics(traj: Trajectory, scenario: Scenario, law: str) -> dict[str, Any
         "iae": {s: float(np.trapezoid(np.abs(e), t)) for s, e in errors.items()},
         "max_abs_error": [{"window": [w0, w1], **{s: _window_max(t, e, w0, w1) for s, e in errors.items()}}
                           for w0, w1 in windows],
+        "max_abs_error_run": {s: float(np.max(np.abs(e))) for s, e in errors.items()},  # the whole run
         "peak_deflection": {c: float(np.max(np.abs(traj[c]))) for c in
                             ("controller.delta_f_cmd", "controller.delta_c_cmd", "faults.delta_f", "faults.delta_c")},
         "fault_onset": onset,

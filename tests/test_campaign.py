@@ -6,7 +6,6 @@ import json
 import math
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -155,12 +154,6 @@ def test_the_cosim_engine_runs_a_case(tmp_path, fmus):
     assert _table(out / "cases.csv") == _table(mono / "cases.csv")  # Gauss-Seidel equals the monolithic engine
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_the_same_table_from_a_dask_local_cluster_and_from_a_scheduler_with_two_workers(tmp_path):
     distributed = pytest.importorskip("distributed")
     p = _write(tmp_path, SMALL)
@@ -171,18 +164,23 @@ def test_the_same_table_from_a_dask_local_cluster_and_from_a_scheduler_with_two_
         run_campaign(c, tmp_path / "dask", scheduler=cluster.scheduler_address, engine="monolithic")
     assert _table(tmp_path / "dask" / "cases.csv") == _table(tmp_path / "local" / "cases.csv")
 
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
+    # the scheduler picks its own port and writes it to a file that the workers and the client read
+    scheduler_file = tmp_path / "scheduler.json"
     bin_dir = Path(sys.executable).parent
     dask = str(bin_dir / "dask") if (bin_dir / "dask").exists() else "dask"
-    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                               "--scheduler-file", str(scheduler_file)], **quiet)]
     try:
-        time.sleep(2.0)
-        procs += [subprocess.Popen([dask, "worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard",
-                                    "--host", "127.0.0.1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 60
+        while not scheduler_file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        procs += [subprocess.Popen([dask, "worker", "--scheduler-file", str(scheduler_file), "--nworkers", "1",
+                                    "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"], **quiet)
                   for _ in range(2)]
-        client = distributed.Client(address, timeout=60)
+        client = distributed.Client(scheduler_file=str(scheduler_file), timeout=60)
+        address = client.scheduler.address
+        assert address.startswith("tcp://127.0.0.1:")
         client.wait_for_workers(2, timeout=60)
         client.close()
         r = subprocess.run([sys.executable, "-m", "supercav_cosim.campaign", str(p), "--out", str(tmp_path / "cluster"),
@@ -215,3 +213,18 @@ def test_run_plot_writes_the_scenario_figure(tmp_path):
     assert r.returncode == 0, r.stderr
     png = tmp_path / "paper_step_faults" / "paper_step_faults.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20000
+
+
+def test_a_bound_without_window_is_on_the_whole_run(tmp_path):
+    """cases.csv's max_abs_error.z is max |e_z| over the whole run (metrics.json max_abs_error_run); a success
+    bound without a window is judged on it."""
+    p = _write(tmp_path, SMALL.replace("[0.6, 1.0]", "[1.0]").replace("[0.5, 1.0]", "[1.0]").replace(
+        '"max_abs_error.z" = { window = [1.0, 1.5], below = 0.05 }', '"max_abs_error.z" = { below = 1.5 }'))
+    out = tmp_path / "out"
+    run_campaign(load_campaign(p), out, workers=1, engine="monolithic")
+    rows = _table(out / "cases.csv")
+    m = json.loads(next((out / "cases").glob("*/metrics.json")).read_text())
+    for r in rows:
+        whole = m["laws"][r["law"]]["max_abs_error_run"]["z"]
+        assert float(r["max_abs_error.z"]) == whole and 1.0 <= whole < 1.5  # the step of 1 m, plus overshoot
+        assert r["success"] == "true"
