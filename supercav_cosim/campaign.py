@@ -303,6 +303,7 @@ def run_case(campaign: Campaign, values: Mapping[str, Any], out: Path, engine: s
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
         shutil.rmtree(folder)
         os.replace(tmp, final)
+        final.with_suffix(".error").unlink(missing_ok=True)  # an earlier attempt's error no longer stands
     except BaseException as e:
         shutil.rmtree(tmp, ignore_errors=True)
         if isinstance(e, Exception):

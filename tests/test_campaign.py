@@ -228,3 +228,18 @@ def test_a_bound_without_window_is_on_the_whole_run(tmp_path):
         whole = m["laws"][r["law"]]["max_abs_error_run"]["z"]
         assert float(r["max_abs_error.z"]) == whole and 1.0 <= whole < 1.5  # the step of 1 m, plus overshoot
         assert r["success"] == "true"
+
+
+def test_a_case_that_succeeds_on_resume_drops_its_earlier_error_file(tmp_path):
+    """A failed case leaves cases/<id>.error; when a resumed run finishes it, the file must not stay behind
+    to contradict its metrics.json."""
+    p = _write(tmp_path, SMALL.replace("[0.6, 1.0]", "[1.0]").replace("[0.5, 1.0]", "[1.0]"))
+    c = load_campaign(p)
+    out = tmp_path / "out"
+    (out / "cases").mkdir(parents=True)
+    (cid,) = [case_id(v) for v in cases(c)]
+    stale = out / "cases" / f"{cid}.error"
+    stale.write_text("RuntimeError: an earlier attempt\n", encoding="utf-8")  # as run_case writes it
+    assert run_campaign(c, out, workers=1, engine="monolithic") == (1, 0)
+    assert (out / "cases" / cid / "metrics.json").is_file()
+    assert not stale.exists()
