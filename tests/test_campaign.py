@@ -111,6 +111,14 @@ def test_a_small_grid_on_two_workers_and_one_case_equals_run_set(tmp_path):
     assert ran["laws"] == case["laws"]
 
 
+def _finished_cases(out):
+    """metrics.json of each finished case: cases/<id>/; pathlib's glob also matches the hidden folders
+    (.<id>.<pid>.*) of cases in flight, whose metrics.json exists just before the rename that finishes them."""
+    folder = out / "cases"
+    return {f.parent.name: f.stat().st_mtime_ns for f in folder.glob("*/metrics.json")
+            if not f.parent.name.startswith(".")} if folder.is_dir() else {}
+
+
 def test_resume_after_sigkill_loses_only_the_cases_in_flight_and_runs_none_twice(tmp_path):
     p = _write(tmp_path, SMALL.replace('"simulation.stop" = [1.5]', '"simulation.stop" = [1.5, 1.6]'))
     out = tmp_path / "out"
@@ -119,17 +127,16 @@ def test_resume_after_sigkill_loses_only_the_cases_in_flight_and_runs_none_twice
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
-        done = [d for d in (out / "cases").glob("*/metrics.json")] if (out / "cases").is_dir() else []
-        if len(done) >= 2:
+        if len(_finished_cases(out)) >= 2:
             break
         time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its worker
     proc.wait()
-    finished = {f.parent.name: f.stat().st_mtime_ns for f in (out / "cases").glob("*/metrics.json")}
+    finished = _finished_cases(out)
     assert 2 <= len(finished) < 8
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    after = {f.parent.name: f.stat().st_mtime_ns for f in (out / "cases").glob("*/metrics.json")}
+    after = _finished_cases(out)
     assert len(after) == 8 and all(after[k] == v for k, v in finished.items())  # not run again, not rewritten
     assert len(_table(out / "cases.csv")) == 16
     assert not [d for d in (out / "cases").iterdir() if d.name.startswith(".")]
