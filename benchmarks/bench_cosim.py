@@ -28,6 +28,7 @@ sys.path.insert(0, str(ROOT))
 from supercav_cosim.build import write_system_files  # noqa: E402
 from supercav_cosim.cosim import master  # noqa: E402
 from supercav_cosim.fmus import build_fmus, fmus_are_current  # noqa: E402
+from supercav_cosim.model.parameters import LAWS  # noqa: E402
 from supercav_cosim.loop import simulate  # noqa: E402
 from supercav_cosim.scenario import load_scenario  # noqa: E402
 
@@ -134,7 +135,7 @@ def gauss_seidel_breakdown(scenario, law, fmu_dir, steps):
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--repeat", type=int, default=3)
-    p.add_argument("--law", default="ftc", choices=("ftc", "backstepping"))
+    p.add_argument("--law", default="ftc", choices=tuple(LAWS))
     p.add_argument("--stop", type=float, default=20.0, help="simulated seconds (default 20)")
     p.add_argument("--skip-external", action="store_true", help="only the project's engines")
     p.add_argument("--one-engine", choices=("libcosim", "ecos"), help=argparse.SUPPRESS)

@@ -1,4 +1,5 @@
-"""FMU slave: the adaptive fault-tolerant controller (23)+(31)+(32), or conventional backstepping (23)+(25)."""
+"""FMU slave: the adaptive fault-tolerant controller (23)+(31)+(32), conventional backstepping (23)+(25), or the
+constrained FTC (beyond the paper, docs/MODEL.md)."""
 # pythonfmu finds the slave by the literal "class X(Fmi2Slave):", so the project's base is imported under that name.
 from supercav_cosim.fmi.slave import BlockSlave as Fmi2Slave
 from supercav_cosim.model.blocks import ControllerBlock
@@ -8,6 +9,8 @@ class AdaptiveFTCController(Fmi2Slave):
     """Sampled controller: at the start of each step it reads the states and the reference, computes u and
     holds it over the step (zero-order hold); rho_hat of (32) is integrated over the step."""
 
-    description = ("Adaptive fault-tolerant backstepping controller (Eqs 23, 31, 32) or conventional backstepping "
-                   "(Eqs 23, 25) for the supercavitating vehicle; zero-order hold of the command over each step")
+    description = ("Adaptive fault-tolerant backstepping controller (Eqs 23, 31, 32), conventional backstepping "
+                   "(Eqs 23, 25), or the adaptive FTC with its command kept within the actuator limits by a command "
+                   "filter (law 2, beyond the paper) for the supercavitating vehicle; zero-order hold of the command "
+                   "over each step")
     block = ControllerBlock

@@ -72,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default=str(BUILD_DIR), metavar="DIR", help="output folder (default: build/)")
     p.add_argument("--scenario", default=str(DEFAULT_SCENARIO), metavar="SCENARIO.toml",
                    help="scenario whose parameters the SSP and OSP files carry (default: paper_step_faults)")
-    p.add_argument("--law", default="ftc", help="control law of the system files: ftc (default) or backstepping")
+    p.add_argument("--law", default="ftc", help="control law of the system files: ftc (default), backstepping or "
+                   "ftc_constrained (one of the scenario's laws)")
     p.add_argument("--runtime", choices=RUNTIMES, default="bundled",
                    help="bundled (default): each FMU carries its Python runtime and runs on any Linux x86-64 with "
                         "glibc; system: the FMUs load this interpreter from where it is installed")

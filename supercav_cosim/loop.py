@@ -82,7 +82,7 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
     scenario : Scenario
         A validated scenario (:func:`~.scenario.load_scenario`).
     law : str
-        One of the scenario's laws: ``"ftc"`` or ``"backstepping"``.
+        One of the scenario's laws: ``"ftc"``, ``"backstepping"`` or ``"ftc_constrained"``.
     engine : {"cosim", "monolithic"}
         The FMUs through the co-simulation master, or the blocks in this process.
     coupling : {"gauss-seidel", "jacobi"}, optional

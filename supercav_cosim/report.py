@@ -23,7 +23,8 @@ from .project import DOCS_DIR, SCENARIO_DIR
 from .scenario import Scenario, load_scenario
 
 PAPER_SCENARIOS = ("paper_step_nominal", "paper_step_faults", "paper_tracking_faults")
-LAW_TITLE = {"ftc": "proposed adaptive FTC (31)", "backstepping": "compared backstepping (25)"}
+LAW_TITLE = {"ftc": "proposed adaptive FTC (31)", "backstepping": "compared backstepping (25)",
+             "ftc_constrained": "constrained FTC (beyond the paper, docs/BEYOND.md)"}
 #: signal -> (column, reference column, axis label, scale to the unit shown)
 SIGNALS = {
     "z": ("plant.z", "controller.z_d", "z [m]", 1.0),

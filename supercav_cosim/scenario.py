@@ -7,8 +7,11 @@ Layout (every table but ``[simulation]`` is optional; every key has the default 
     [plant]        plant FMU parameters: Table 1 names (g m R_n R L C_x0 n V sigma rho),
                    planing_model ("paper" | "restoring" | "off"), substeps, z0 theta0 w0 q0
     [controller]   gains: kappa1_1 kappa1_2 kappa2_1 kappa2_2 lambda gamma epsilon0 rho_hat0_1
-                   rho_hat0_2 boundary_layer
+                   rho_hat0_2 boundary_layer filter_bandwidth
     [controller.nominal]  the controller's nominal vehicle: Table 1 names and planing_model
+    [controller.limits.fin], [controller.limits.cavitator]  u_max, rate: the limits ftc_constrained believes
+                   in; by default the actuator block's faults.<actuator>.u_max and rate_limit.rate
+    [controller.<law>]  (law: ftc, backstepping, ftc_constrained) gains for that law only, over [controller]
     [reference]    kind ("setpoint" | "step" | "ramp" | "sine"), z theta w q time z_final rate
                    amplitude omega phase
     [faults.fin], [faults.cavitator]  u_max, and sub-tables rate_limit, effectiveness, bias, stuck
@@ -33,7 +36,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .model.blocks import ControllerBlock, ControllerConfig, FaultBlock, FaultConfig, PlantBlock, PlantConfig
-from .model.parameters import LAWS, REFERENCE_KINDS
+from .model.parameters import ACTUATORS, LAWS, REFERENCE_KINDS
 from .model.specs import ParameterError, ParameterSpec
 
 PLANT_TABLE = PlantBlock.table()
@@ -80,6 +83,12 @@ class Scenario:
     fault_values: Mapping[str, Any]
     metrics: MetricsConfig
     fmus: Mapping[str, Path]
+    #: per law, the controller values of its ``[controller.<law>]`` table (over ``controller_values``)
+    law_values: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+    def controller_parameters(self, law: str) -> dict[str, Any]:
+        """The controller FMU's complete parameter set for control law ``law``."""
+        return {**self.controller_values, **self.law_values.get(law, {}), "law": LAWS[law]}
 
     @property
     def plant(self) -> PlantConfig:
@@ -93,12 +102,12 @@ class Scenario:
 
     def controller(self, law: str) -> ControllerConfig:
         """The controller block's configuration with control law ``law``."""
-        return ControllerBlock.configure({**self.controller_values, "law": LAWS[law]})
+        return ControllerBlock.configure(self.controller_parameters(law))
 
     def component_parameters(self, law: str) -> dict[str, dict[str, Any]]:
         """Parameter values per component instance (plant, controller, faults) for one law."""
         return {"plant": dict(self.plant_values),
-                "controller": {**self.controller_values, "law": LAWS[law]},
+                "controller": self.controller_parameters(law),
                 "faults": dict(self.fault_values)}
 
     def event_times(self) -> list[float]:
@@ -243,6 +252,18 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
         if k.startswith("reference."):
             raise ScenarioError(source, f"controller.{k}", v, "set the reference in the [reference] table")
     ref_given = _flatten(raw.get("reference", {}))
+    per_law = {law: {k.split(".", 1)[1]: v for k, v in controller_given.items() if k.split(".", 1)[0] == law}
+               for law in LAWS}
+    controller_given = {k: v for k, v in controller_given.items() if k.split(".", 1)[0] not in LAWS}
+    law_values = {}
+    for law, given in per_law.items():
+        for k, v in given.items():
+            if k == "law" or k.startswith(("reference.", "limits.", "nominal.")):
+                raise ScenarioError(source, f"controller.{law}.{k}", v,
+                                    "a law's own table holds gains only; set this in [controller] or [reference]")
+        if given:
+            checked = _params(source, f"controller.{law}", CONTROLLER_TABLE, given)
+            law_values[law] = {k: checked[k] for k in given}
     controller_values = _params(source, "controller", CONTROLLER_TABLE, controller_given)
     reference_values = _params(source, "reference", CONTROLLER_TABLE, ref_given, rename=lambda k: f"reference.{k}")
     if reference_values["reference.kind"] == REFERENCE_KINDS["external"]:  # given by name or by its code
@@ -250,6 +271,11 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
     controller_values.update({k: v for k, v in reference_values.items() if k.startswith("reference.")})
     controller_values.pop("law")
     fault_values = _params(source, "faults", FAULT_TABLE, _flatten(raw.get("faults", {})))
+    # the constrained law believes the actuator block's limits unless [controller.limits] says otherwise
+    for actuator in ACTUATORS:
+        for limit, fault_key in (("u_max", "u_max"), ("rate", "rate_limit.rate")):
+            if f"limits.{actuator}.{limit}" not in controller_given:
+                controller_values[f"limits.{actuator}.{limit}"] = fault_values[f"{actuator}.{fault_key}"]
 
     metrics = _metrics(source, raw.get("metrics", {}))
     fmus = {}
@@ -265,10 +291,12 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
 
     scenario = Scenario(path=path, name=path.stem, description=description, start=start, stop=stop, step=step,
                         laws=tuple(laws), coupling=coupling, plant_values=plant_values,
-                        controller_values=controller_values, fault_values=fault_values, metrics=metrics, fmus=fmus)
+                        controller_values=controller_values, fault_values=fault_values, metrics=metrics, fmus=fmus,
+                        law_values=law_values)
     # Cross-field checks of the blocks (cavity geometry, fault windows), naming the key that caused them.
-    for prefix, build in (("plant.", lambda: scenario.plant), ("faults.", lambda: scenario.faults),
-                          ("controller.nominal.", lambda: scenario.controller(laws[0]))):
+    checks = [("plant.", lambda: scenario.plant), ("faults.", lambda: scenario.faults)]
+    checks += [("controller.nominal.", lambda law=law: scenario.controller(law)) for law in laws]
+    for prefix, build in checks:
         try:
             build()
         except ParameterError as e:

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from supercav_cosim.model.blocks import ControllerBlock
-from supercav_cosim.model.control import (ControlGains, adaptive_ftc_control, adaptive_gain, adaptive_update_rate,
+from supercav_cosim.model.control import (ControlGains, FilterMemory, adaptive_ftc_control, adaptive_gain, adaptive_update_rate,
                                           advance_adaptation, backstepping_control, lyapunov_v1, switching_term,
                                           virtual_control)
 from supercav_cosim.model.nominal import NominalModel
@@ -173,5 +173,6 @@ def test_controller_config_from_flat_values():
     assert cfg.law == "backstepping" and cfg.gains.kappa1 == (20.0, 5.0)
     assert cfg.model.vehicle.V == 80.0 and cfg.reference.kind == "sine"
     # the conventional law carries no adaptation
-    s = cfg.sample((0, 0, 0, 0), cfg.reference_at(0.0), (1.0, 1.0))
-    assert cfg.advance((1.0, 1.0), s, 0.0, 0.01) == (1.0, 1.0)
+    memory = FilterMemory()
+    s = cfg.sample((0, 0, 0, 0), cfg.reference_at(0.0), (1.0, 1.0), memory, 0.0)
+    assert cfg.advance((1.0, 1.0), memory, s, 0.0, 0.01) == ((1.0, 1.0), memory)

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from supercav_cosim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
@@ -22,7 +23,7 @@ def test_every_scenario_is_bit_identical_across_processes_and_hash_seeds(tmp_pat
         out, err = p.communicate(timeout=600)
         assert p.returncode == 0, err
     files = sorted(p.relative_to(tmp_path / "1") for p in (tmp_path / "1").rglob("*.csv"))
-    assert len(files) == sum(2 if "nominal" not in s.stem else 2 for s in SCENARIOS)
+    assert len(files) == sum(len(load_scenario(s).laws) for s in SCENARIOS)
     for f in files:
         assert (tmp_path / "1" / f).read_bytes() == (tmp_path / "2" / f).read_bytes(), f
 

@@ -454,15 +454,17 @@ def test_reset_returns_to_the_instantiated_state(fmus):
     c.free()
 
 
-@pytest.mark.parametrize("model,inputs", [
-    ("SupercavitatingVehicle", {"delta_f": 0.1, "delta_c": -0.03}),
-    ("AdaptiveFTCController", {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02}),
-    ("ActuatorFaultInjector", {"delta_f_cmd": 0.3, "delta_c_cmd": -0.1}),
-])
-def test_fmu_state_round_trip_restores_everything(fmus, model, inputs):
-    params = {}
-    if model == "ActuatorFaultInjector":
-        params = {"fin__stuck__enabled": True, "fin__stuck__onset": 0.02, "cavitator__rate_limit__rate": 2.0}
+@pytest.mark.parametrize("model,inputs,params", [
+    ("SupercavitatingVehicle", {"delta_f": 0.1, "delta_c": -0.03}, {}),
+    ("AdaptiveFTCController", {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02}, {}),
+    # the constrained law's filter memory (command, its time, chi) is part of the state
+    ("AdaptiveFTCController", {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02},
+     {"law": 2, "limits__fin__u_max": 0.05, "limits__fin__rate": 1.0, "limits__cavitator__u_max": 0.02,
+      "limits__cavitator__rate": 1.0}),
+    ("ActuatorFaultInjector", {"delta_f_cmd": 0.3, "delta_c_cmd": -0.1},
+     {"fin__stuck__enabled": True, "fin__stuck__onset": 0.02, "cavitator__rate_limit__rate": 2.0}),
+], ids=["plant", "controller", "controller-constrained", "faults"])
+def test_fmu_state_round_trip_restores_everything(fmus, model, inputs, params):
     inst = Instance(fmus[model])
     inst.initialize(**params)
     inst.set(**inputs)

@@ -25,11 +25,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Mapping
 
-from .control import (ControlGains, ControlSample, adaptive_ftc_control, adaptive_gain, advance_adaptation,
-                      backstepping_control)
+from .control import (ActuatorLimits, ControlGains, ControlSample, FilterMemory, adaptive_ftc_control,
+                      adaptive_gain, advance_adaptation, advance_filter_memory, backstepping_control,
+                      constrained_ftc_control)
 from .faults import ActuatorFaults, ActuatorState, actuator_output
 from .nominal import NominalModel
-from .parameters import (ACTUATOR_SPECS, ACTUATORS, ENVELOPE_SPECS, GAIN_SPECS, NOMINAL_OPTION_SPECS,
+from .parameters import (ACTUATOR_SPECS, ACTUATORS, ENVELOPE_SPECS, GAIN_SPECS, LIMIT_SPECS, NOMINAL_OPTION_SPECS,
                          PLANT_OPTION_SPECS, REFERENCE_SPECS, VEHICLE_SPECS)
 from .plant import Envelope, State, plant_outputs, rk4_step_in_envelope
 from .reference import ReferenceConfig, RefSample, external_sample, reference_sample
@@ -168,7 +169,7 @@ class PlantBlock(Block):
 
 
 # ---------------------------------------------------------------------------------------------
-# Controller: (23) + (31) + (32), or (23) + (25)
+# Controller: (23) + (31) + (32), or (23) + (25), or the constrained FTC
 # ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ControllerConfig:
@@ -178,23 +179,31 @@ class ControllerConfig:
     gains: ControlGains = field(default_factory=ControlGains)
     model: NominalModel = field(default_factory=NominalModel)
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    limits: ActuatorLimits = field(default_factory=ActuatorLimits)
 
     def reference_at(self, t: float) -> RefSample:
         """The built-in reference at t (the nominal V sets the pitch reference of depth profiles)."""
         return reference_sample(self.reference, t, self.model.vehicle.V)
 
-    def sample(self, x: tuple, ref: RefSample, rho_hat: tuple[float, float]) -> ControlSample:
-        """The selected law at state x, reference ref and current rho_hat."""
+    def sample(self, x: tuple, ref: RefSample, rho_hat: tuple[float, float], memory: FilterMemory,
+               t: float) -> ControlSample:
+        """The selected law at state x, reference ref, current rho_hat and (constrained law) filter memory."""
         if self.law == "ftc":
             return adaptive_ftc_control(x, ref, self.model, self.gains, rho_hat)
+        if self.law == "ftc_constrained":
+            return constrained_ftc_control(x, ref, self.model, self.gains, rho_hat, memory, self.limits, t)
         return backstepping_control(x, ref, self.model, self.gains)
 
-    def advance(self, rho_hat: tuple[float, float], sample: ControlSample, t: float, h: float,
-                t_start: float = 0.0) -> tuple[float, float]:
-        """rho_hat at t + h; the conventional law has no adaptation, so rho_hat stays as it is."""
-        if self.law == "ftc":
-            return advance_adaptation(rho_hat, sample.e2, t, h, self.gains, t_start)
-        return rho_hat
+    def advance(self, rho_hat: tuple[float, float], memory: FilterMemory, sample: ControlSample, t: float,
+                h: float, t_start: float = 0.0) -> tuple[tuple[float, float], FilterMemory]:
+        """(rho_hat, filter memory) at t + h.  The conventional law has no adaptation (rho_hat stays as it is);
+        only the constrained law has a filter memory; its update (32) is driven by v2 = e2 - chi2."""
+        if self.law == "backstepping":
+            return rho_hat, memory
+        rho_hat = advance_adaptation(rho_hat, sample.v2, t, h, self.gains, t_start)
+        if self.law == "ftc_constrained":
+            memory = advance_filter_memory(sample, t, h, self.model, self.gains)
+        return rho_hat, memory
 
 
 _EXTERNAL = "(reference.kind = external)"
@@ -205,6 +214,8 @@ class ControllerBlock(Block):
     holds it over the step (zero-order hold); rho_hat of (32) is integrated over the step."""
 
     PARAMETERS = (GAIN_SPECS
+                  + prefixed("limits", prefixed("fin", LIMIT_SPECS, what="Fin: ")
+                             + prefixed("cavitator", LIMIT_SPECS, what="Cavitator: "))
                   + prefixed("nominal", VEHICLE_SPECS + NOMINAL_OPTION_SPECS, what="Nominal model: ")
                   + prefixed("reference", REFERENCE_SPECS, what="Reference: "))
     INPUTS = [
@@ -237,6 +248,17 @@ class ControllerBlock(Block):
         SignalSpec("theta_d", "Pitch reference in use at the sample", "rad"),
         SignalSpec("w_d", "Body-z velocity reference in use at the sample", "m/s"),
         SignalSpec("q_d", "Pitch-rate reference in use at the sample", "rad/s"),
+        SignalSpec("delta_f_law", "Fin command u_1 of the law before the command filter (ftc_constrained; "
+                   "delta_f_cmd for the other laws)", "rad"),
+        SignalSpec("delta_c_law", "Cavitator command u_2 of the law before the command filter (ftc_constrained; "
+                   "delta_c_cmd for the other laws)", "rad"),
+        SignalSpec("chi1_1", "Compensation state chi1 of the depth error at the sample (ftc_constrained; 0 "
+                   "otherwise)", "m"),
+        SignalSpec("chi1_2", "Compensation state chi1 of the pitch error at the sample (ftc_constrained; 0 "
+                   "otherwise)", "rad"),
+        SignalSpec("chi2_1", "Compensation state chi2 of e2_1 at the sample (ftc_constrained; 0 otherwise)", "m/s"),
+        SignalSpec("chi2_2", "Compensation state chi2 of e2_2 at the sample (ftc_constrained; 0 otherwise)",
+                   "rad/s"),
     ]
     SAMPLED = True
 
@@ -248,32 +270,44 @@ class ControllerBlock(Block):
         planing = table["nominal.planing_model"].choice_name(nominal.pop("planing_model"))
         return ControllerConfig(law=table["law"].choice_name(v["law"]), gains=ControlGains.from_values(v),
                                 model=NominalModel(VehicleParams.from_values(nominal), planing),
-                                reference=ReferenceConfig.from_values(unprefixed("reference", v)))
+                                reference=ReferenceConfig.from_values(unprefixed("reference", v)),
+                                limits=ActuatorLimits.from_values(v))
 
     def reset(self) -> None:
         self.rho_hat = self.config.gains.rho_hat0
+        self.filter = FilterMemory()
         self._last: tuple | None = None
 
     def _compute_sample(self, inputs: tuple, t: float) -> tuple[ControlSample, RefSample]:
         cfg = self.config
         ref = external_sample(*inputs[4:14]) if cfg.reference.kind == "external" else cfg.reference_at(t)
-        return cfg.sample(inputs[:4], ref, self.rho_hat), ref
+        return cfg.sample(inputs[:4], ref, self.rho_hat, self.filter, t), ref
 
     def outputs(self, inputs: tuple, t: float) -> tuple:
         sample, ref = self._sample(inputs, t)
         epsilon = adaptive_gain(t, self.config.gains, self.start_time)
-        return sample.u + self.rho_hat + (epsilon,) + sample.e1 + sample.e2 + ref.x1d + ref.x2d
+        return (sample.u + self.rho_hat + (epsilon,) + sample.e1 + sample.e2 + ref.x1d + ref.x2d + sample.u_law
+                + sample.chi1 + sample.chi2)
 
     def advance(self, inputs: tuple, t: float, h: float) -> None:
         sample, _ = self._sample(inputs, t)
-        self.rho_hat = self.config.advance(self.rho_hat, sample, t, h, self.start_time)
+        self.rho_hat, self.filter = self.config.advance(self.rho_hat, self.filter, sample, t, h, self.start_time)
         self._last = None
 
     def state(self) -> dict:
-        return {"rho_hat": list(self.rho_hat)}
+        f = self.filter
+        return {"rho_hat": list(self.rho_hat), "filter": {"command": list(f.command), "t_prev": f.t_prev,
+                                                          "chi1": list(f.chi1), "chi2": list(f.chi2)}}
 
     def restore(self, state: Mapping[str, Any]) -> None:
         self.rho_hat = tuple(float(v) for v in state["rho_hat"])
+        f = state["filter"]
+
+        def pair(key: str) -> tuple[float, float]:
+            return float(f[key][0]), float(f[key][1])
+
+        self.filter = FilterMemory(pair("command"), None if f["t_prev"] is None else float(f["t_prev"]),
+                                   pair("chi1"), pair("chi2"))
         self._last = None
 
 

@@ -17,8 +17,9 @@ from .specs import ParameterSpec, prefixed, spec_table
 
 #: Readings of the planing force (docs/MODEL.md): as printed, Dzielski-Kurdila restoring, or none.
 PLANING_MODELS = {"paper": 0, "restoring": 1, "off": 2}
-#: Control laws of the controller block: the adaptive FTC (23)+(31)+(32), conventional backstepping (23)+(25).
-LAWS = {"ftc": 0, "backstepping": 1}
+#: Control laws of the controller block: the adaptive FTC (23)+(31)+(32), conventional backstepping (23)+(25),
+#: and beyond the paper the FTC with command-filtered actuator limits (docs/MODEL.md, "Constrained FTC").
+LAWS = {"ftc": 0, "backstepping": 1, "ftc_constrained": 2}
 #: Sources of the controller's reference (docs/MODEL.md, "References").
 REFERENCE_KINDS = {"external": 0, "setpoint": 1, "step": 2, "ramp": 3, "sine": 4}
 #: The two actuators of the actuator block, in the order of its inputs and outputs.
@@ -72,7 +73,8 @@ ENVELOPE_SPECS: list[ParameterSpec] = [
 # ---- the controller: law, gains and initial adaptive values of Section 4 ---------------------------
 GAIN_SPECS: list[ParameterSpec] = [
     ParameterSpec("law", int, LAWS["ftc"], "Control law: 0 = adaptive FTC (23)+(31)+(32), 1 = conventional "
-                  "backstepping (23)+(25)", min=0, max=1, choices=LAWS),
+                  "backstepping (23)+(25), 2 = ftc_constrained: the adaptive FTC with its command kept within the "
+                  "limits.* by a command filter (beyond the paper)", min=0, max=2, choices=LAWS),
     ParameterSpec("kappa1_1", float, 20.0, "Virtual-control gain kappa1, force channel (Eq 23)", "1/s",
                   min=0.0, min_exclusive=True),
     ParameterSpec("kappa1_2", float, 20.0, "Virtual-control gain kappa1, moment channel (Eq 23)", "1/s",
@@ -91,6 +93,16 @@ GAIN_SPECS: list[ParameterSpec] = [
                   min=0.0),
     ParameterSpec("boundary_layer", float, 0.0, "Boundary layer phi of sign(e2) in (31); 0 = the paper's "
                   "sign function", "1", min=0.0),
+    ParameterSpec("filter_bandwidth", float, math.inf, "Bandwidth omega_f of the command filter of ftc_constrained "
+                  "(inf = the magnitude and rate limits only)", "rad/s", min=0.0, min_exclusive=True, allow_inf=True),
+]
+#: the actuator limits the ftc_constrained law believes in, per actuator (a scenario defaults them to the
+#: actuator block's u_max and rate_limit.rate)
+LIMIT_SPECS: list[ParameterSpec] = [
+    ParameterSpec("u_max", float, math.inf, "Magnitude limit the ftc_constrained law keeps its command within "
+                  "(inf = none)", "rad", min=0.0, min_exclusive=True, allow_inf=True),
+    ParameterSpec("rate", float, math.inf, "Rate limit the ftc_constrained law keeps its command within "
+                  "(inf = none)", "rad/s", min=0.0, min_exclusive=True, allow_inf=True),
 ]
 #: the controller's nominal model (16)-(17) beyond Table 1
 NOMINAL_OPTION_SPECS: list[ParameterSpec] = [
@@ -160,7 +172,7 @@ ACTUATOR_SPECS: list[ParameterSpec] = (
 )
 
 _TABLES = {id(specs): spec_table(specs) for specs in
-           (VEHICLE_SPECS, PLANT_OPTION_SPECS, ENVELOPE_SPECS, GAIN_SPECS, NOMINAL_OPTION_SPECS, REFERENCE_SPECS, WINDOW_SPECS,
+           (VEHICLE_SPECS, PLANT_OPTION_SPECS, ENVELOPE_SPECS, GAIN_SPECS, LIMIT_SPECS, NOMINAL_OPTION_SPECS, REFERENCE_SPECS, WINDOW_SPECS,
             OSCILLATION_SPECS, ACTUATOR_SPECS)}
 
 

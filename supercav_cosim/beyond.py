@@ -1,0 +1,322 @@
+"""docs/BEYOND.md: the three laws under actuator limits, with the figures, the tuning and the robustness results.
+
+    python -m supercav_cosim.beyond [--out DIR] [--campaign DIR]
+
+Runs (monolithic engine; the co-simulation gives the same numbers, tests/test_cosim.py) the scenario
+``limits_step_faults`` with its three laws, the cliffs of the hand-retuned paper FTC, the robustness check of
+``ftc_constrained`` and of the retuned FTC (each gain -50 % and +50 %), and the paper's scenarios without
+actuator limits; reads the limits fault-grid campaign's ``cases.csv`` (``--campaign``, default
+``docs/campaigns/limits_fault_grid``, made by ``python -m supercav_cosim.campaign
+scenarios/campaigns/limits_fault_grid.toml --out docs/campaigns/limits_fault_grid --engine monolithic``) and
+the tuning's candidates (``docs/beyond/tuning_ftc_constrained.csv``, made by ``python -m
+supercav_cosim.tuning --out ...``).  Writes ``BEYOND.md`` and its figures under ``--out`` (default ``docs/``).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .campaign import wilson
+from .loop import Diverged, simulate
+from .metrics import tracking_errors
+from .project import DOCS_DIR, SCENARIO_DIR
+from .report import _plt, scenario_figure
+from .scenario import load_scenario
+from .tuning import ROBUSTNESS_GAINS, SCENARIO_BOUND, TUNING_CASES, case_error, robustness
+
+LIMITS_SCENARIO = SCENARIO_DIR / "limits_step_faults.toml"
+LAWS = ("ftc", "backstepping", "ftc_constrained")
+LAW_NAME = {"ftc": "paper FTC, retuned", "backstepping": "backstepping (25)", "ftc_constrained": "ftc_constrained"}
+#: the hand-retuned paper FTC's neighbours that lose the vehicle (the issue's cliffs)
+CLIFFS = [["kappa2_1=6.0", "kappa2_2=6.0"],
+          ["kappa1_1=4.0", "kappa1_2=4.0", "kappa2_1=8.0", "kappa2_2=8.0"],
+          ["lambda=100.0"]]
+PAPER_FAULT_SCENARIOS = ("paper_step_faults", "paper_tracking_faults")
+
+
+def _run(scenario, law):
+    """(trajectory, diverged_at or None)."""
+    try:
+        return simulate(scenario, law, "monolithic"), None
+    except Diverged as d:
+        return d.trajectory, d.time
+
+
+def _fmt(err: float) -> str:
+    return "left the envelope" if err == math.inf else f"{err:.2e} m"
+
+
+def limits_table(out: Path) -> tuple[list[str], dict]:
+    s = load_scenario(LIMITS_SCENARIO)
+    runs, rows, numbers = {}, [], {}
+    for law in LAWS:
+        tr, div = _run(s, law)
+        runs[law] = tr
+        e = tracking_errors(tr, s, law)["z"]
+        late = np.abs(e[tr.time >= SCENARIO_BOUND[0]])
+        err = float(late.max()) if div is None and late.size else math.inf
+        numbers[law] = err
+        h = np.diff(tr.time)
+        rates = [np.max(np.abs(np.diff(tr[f"controller.delta_{c}_cmd"])[:-1] / h[:-1])) for c in "fc"]
+        # what the actuator block's own saturation/rate limit removed: applied - (g * command + d)
+        cut = max(float(np.max(np.abs(tr[f"faults.delta_{c}"] - (tr[f"faults.g_{c}"] * tr[f"controller.delta_{c}_cmd"]
+                                                                  + tr[f"faults.d_{c}"])))) for c in "fc")
+        rows.append(f"| {LAW_NAME[law]} | {'ok' if div is None else f'left the envelope at {div:.3g} s'} | "
+                    f"{_fmt(err) if div is None else '-'} | "
+                    f"{np.degrees(np.max(np.abs(tr['controller.delta_f_cmd']))):.1f} / "
+                    f"{np.degrees(np.max(np.abs(tr['controller.delta_c_cmd']))):.1f} | "
+                    f"{np.degrees(rates[0]):.0f} / {np.degrees(rates[1]):.0f} | {np.degrees(cut):.3g} |")
+    scenario_figure(out / "beyond" / "limits_step_faults.png", s, runs)
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    for law, tr in runs.items():
+        ax.semilogy(tr.time, np.abs(tracking_errors(tr, s, law)["z"]) + 1e-9, lw=0.8, label=LAW_NAME[law])
+    ax.axhline(0.005, color="k", lw=0.6, ls="--", label="0.005 m")
+    ax.axhline(5e-4, color="grey", lw=0.6, ls=":", label="paper's claim 5e-4 m")
+    ax.axvline(5.0, color="grey", lw=0.6, ls=":")
+    ax.set_ylim(1e-6, 10)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("|z - z_d| [m]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    ax.set_title("limits_step_faults: depth error of the three laws (fin +-25 deg, cavitator +-15 deg, 200 deg/s)",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "beyond" / "limits_depth_error.png", dpi=90)
+    plt.close(fig)
+    return rows, numbers
+
+
+def cliff_rows() -> list[str]:
+    """The baseline's gains changed as in :data:`CLIFFS`, for the paper FTC and for ftc_constrained given the
+    same (changed) baseline gains in place of its own."""
+    s = load_scenario(LIMITS_SCENARIO)
+    as_baseline = [f"controller.ftc_constrained.{k}={s.controller_values[k]!r}" for k in s.law_values["ftc_constrained"]]
+    rows = []
+    for sets in CLIFFS:
+        paper = case_error(LIMITS_SCENARIO, "ftc", [f"controller.ftc.{x}" for x in sets], SCENARIO_BOUND[0])
+        mine = case_error(LIMITS_SCENARIO, "ftc_constrained",
+                          as_baseline + [f"controller.ftc_constrained.{x}" for x in sets], SCENARIO_BOUND[0])
+        rows.append(f"| {', '.join(sets)} | {_fmt(paper)} | {_fmt(mine)} |")
+    unchanged = case_error(LIMITS_SCENARIO, "ftc_constrained", as_baseline, SCENARIO_BOUND[0])
+    return [f"| (none: the baseline's gains) | {_fmt(case_error(LIMITS_SCENARIO, 'ftc', [], SCENARIO_BOUND[0]))} | "
+            f"{_fmt(unchanged)} |"] + rows
+
+
+def robustness_rows() -> tuple[list[str], bool, int]:
+    """Each gain -50 % / +50 % on the scenario: the retuned paper FTC beside ftc_constrained."""
+    mine = {(n, f): e for n, f, e in robustness(LIMITS_SCENARIO, "ftc_constrained")}
+    base = {(n, f): e for n, f, e in robustness(LIMITS_SCENARIO, "ftc")}
+    keys = sorted(set(mine) | set(base), key=lambda k: (ROBUSTNESS_GAINS.index(k[0]), k[1]))
+    rows = [f"| {n} x {f:g} | {_fmt(base[(n, f)]) if (n, f) in base else '-'} | "
+            f"{_fmt(mine[(n, f)]) if (n, f) in mine else '-'} |" for n, f in keys]
+    return rows, all(e < math.inf for e in mine.values()), sum(e == math.inf for e in base.values())
+
+
+def paper_rows() -> list[str]:
+    """The paper's scenarios (no actuator limits): ftc with the paper's gains; ftc_constrained with its tuned gains
+    and the limits of limits_step_faults as its own design limits; and with no limits at all."""
+    tuned = load_scenario(LIMITS_SCENARIO)
+    gains = tuned.law_values["ftc_constrained"]
+    design = {k: v for k, v in tuned.controller_values.items() if k.startswith("limits.")}
+    rows = []
+    for name in PAPER_FAULT_SCENARIOS:
+        path = SCENARIO_DIR / f"{name}.toml"
+        base = [f"controller.ftc_constrained.{k}={v!r}" for k, v in gains.items()]
+        s0 = load_scenario(path)
+        onset = s0.faults.event_times()[0]
+        errs = [case_error(path, "ftc", [], onset),
+                case_error(path, "ftc_constrained", base + [f"controller.{k}={v!r}" for k, v in design.items()], onset),
+                case_error(path, "ftc_constrained", base, onset)]
+        rows.append(f"| {name} | {_fmt(errs[0])} | {_fmt(errs[1])} ({errs[1] / errs[0]:.2f} x) | {_fmt(errs[2])} |")
+    return rows
+
+
+def campaign_rows(folder: Path) -> list[str]:
+    path = folder / "cases.csv"
+    if not path.is_file():
+        return [f"| (no campaign results in {folder}) | | | |"]
+    rows = list(csv.DictReader(path.open()))
+    out = []
+    for law in LAWS:
+        mine = [r for r in rows if r["law"] == law]
+        if not mine:
+            continue
+        ok = sum(r["success"] == "true" for r in mine)
+        div = sum(r["outcome"] == "diverged" for r in mine)
+        lo, hi = wilson(ok, len(mine))
+        out.append(f"| {LAW_NAME[law]} | {len(mine)} | {ok} | {ok / len(mine):.3f} | {lo:.3f}-{hi:.3f} | {div} |")
+    return out
+
+
+def failed_cases(folder: Path) -> list[str]:
+    path = folder / "cases.csv"
+    if not path.is_file():
+        return []
+    return [f"offset {r['faults.fin.effectiveness.offset']}, onset {r['faults.fin.effectiveness.onset']} s: "
+            f"{r['outcome']}" + ("" if r["outcome"] == "diverged" else
+                                 f", max |e_z| over 12-20 s = {float(r['max_abs_error[12,20].z']):.3f} m")
+            for r in csv.DictReader(path.open()) if r["law"] == "ftc_constrained" and r["success"] != "true"]
+
+
+def tuning_rows(path: Path, n: int = 8) -> list[str]:
+    if not path.is_file():
+        return [f"(no tuning results in {path})"]
+    rows = list(csv.DictReader(path.open()))
+    names = [k for k in rows[0] if k not in ("failed_runs", "error_sum")]
+    out = ["| " + " | ".join(names) + " | failed runs | error sum [m] |", "|" + "---|" * (len(names) + 2)]
+    out += ["| " + " | ".join(r[k] for k in names) + f" | {r['failed_runs']} | {float(r['error_sum']):.4f} |"
+            for r in rows[:n]]
+    return out
+
+
+def write_beyond(out: Path, campaign: Path) -> Path:
+    """Run everything and write ``out/BEYOND.md`` (module docstring)."""
+    (out / "beyond").mkdir(parents=True, exist_ok=True)
+    table, errs = limits_table(out)
+    cliffs = cliff_rows()
+    robust, robust_ok, baseline_lost = robustness_rows()
+    paper = paper_rows()
+    camp = campaign_rows(campaign)
+    failed = failed_cases(campaign)
+    tuned = load_scenario(LIMITS_SCENARIO).law_values["ftc_constrained"]
+    heatmap = campaign / "heatmap.png"
+    lines = [
+        "# Beyond the paper: a fault-tolerant controller that works with real actuators",
+        "",
+        "Made by `python -m supercav_cosim.beyond` (monolithic engine, h = 1 ms; the co-simulation of the FMUs gives "
+        "the same numbers, `tests/test_cosim.py`). The law, its equations and their derivation are in "
+        "[MODEL.md](MODEL.md#constrained-ftc-beyond-the-paper-ftc_constrained).",
+        "",
+        "The paper's laws, with its Section 4 gains, command about 114 deg of fin at the start of the step and its "
+        "simulations have no actuator limit. With limits a real vehicle has they lose it. `ftc_constrained` is the "
+        "paper's adaptive FTC (23) + (31) + (32) made aware of the actuators' magnitude and rate limits by "
+        "command-filtered backstepping (Farrell, Polycarpou, Sharma, Dong, IEEE TAC 54(6), 2009) with a "
+        "direction-keeping command filter; the fault compensation is still the paper's Xi(v2) rho_hat with the "
+        "update law (32).",
+        "",
+        "## The scenario: the paper's step and faults with actuator limits",
+        "",
+        "`scenarios/limits_step_faults.toml`: the step to z = -1 m from the paper's initial state, the faults (41) "
+        "and (42) on both actuators from 5 s, fin +-25 deg, cavitator +-15 deg, both 200 deg/s (assumptions: "
+        "docs/MODEL.md, \"Values the paper does not give\"). The baseline is the paper's FTC retuned by hand for "
+        "the limits (kappa1 = 2, kappa2 = 4, boundary layer 0.02, lambda = 30, the scenario's `[controller]`), "
+        "conventional backstepping with the same gains, and `ftc_constrained` with the gains of the tuning below "
+        "(`[controller.ftc_constrained]`).",
+        "",
+        "| law | outcome | max \\|z - z_d\\| over 8-20 s | peak \\|command\\| fin / cavitator [deg] | "
+        "peak command rate fin / cavitator [deg/s] | largest cut by the actuator block [deg] |",
+        "|---|---|---|---|---|---|",
+        *table,
+        "",
+        "The last column is what the actuator block's own saturation and rate limit removed from the command "
+        "(applied - (g command + d), Eq 18): zero for `ftc_constrained`, whose commands are within the limits by "
+        "construction. The paper's claim is 5e-4 m from about 8 s.",
+        "",
+        "![depth error](beyond/limits_depth_error.png)",
+        "",
+        "![limits_step_faults](beyond/limits_step_faults.png)",
+        "",
+        "## The retuned paper FTC sits next to cliffs",
+        "",
+        "max |z - z_d| over 8-20 s under the changes of the baseline's gains of the issue, for the paper's FTC and "
+        "for `ftc_constrained` given the same gains (its `[controller.ftc_constrained]` table replaced by the "
+        "changed baseline): the filter and the compensation alone, without the tuning.",
+        "",
+        "| baseline gains changed | paper FTC | ftc_constrained |",
+        "|---|---|---|",
+        *cliffs,
+        "",
+        "## Tuning",
+        "",
+        "`python -m supercav_cosim.tuning --out docs/beyond/tuning_ftc_constrained.csv` (seed 1, "
+        "`supercav_cosim/tuning.py`): 96 candidates drawn log-uniformly per channel (kappa1_1 2-16, kappa1_2 2-32, "
+        "kappa2_1 8-64, kappa2_2 8-96 1/s, lambda 30-1000, boundary layer 0.005-0.2, epsilon0 0.1-30, gamma 0.1-5), "
+        "then 32 drawn around the best so far (each gain x 2^N(0, 0.35^2)). Each candidate runs the scenario and "
+        f"{len(TUNING_CASES)} cases of the limits fault grid (fin effectiveness offset 0.3 and 0.5 at onsets 2, 3, "
+        "4, 7 and 13 s). A run fails when the vehicle leaves the envelope, or misses 0.005 m over 8-20 s (the "
+        "scenario) or 0.05 m over 12-20 s (a fault case). Candidates are ranked by failed runs, then by the sum "
+        "of their errors; the best-ranked candidate whose every gain -50 % and +50 % keeps the vehicle in the "
+        "envelope is the result, recorded in `scenarios/limits_step_faults.toml`:",
+        "",
+        "    [controller.ftc_constrained]",
+        *[f"    {k} = {v!r}" for k, v in tuned.items()],
+        "",
+        "The best candidates (of `docs/beyond/tuning_ftc_constrained.csv`):",
+        "",
+        *tuning_rows(out / "beyond" / "tuning_ftc_constrained.csv"),
+        "",
+        "What the search found: a soft depth channel and a stiff pitch channel (kappa2_2 well above kappa2_1), "
+        "a fast adaptation (large lambda) with a wide boundary layer, and little leakage (small epsilon0). "
+        "The fin is the only actuator that makes a pitch moment, and a loss of its effectiveness is first a "
+        "pitch disturbance.",
+        "",
+        "## Robustness: each gain -50 % and +50 %",
+        "",
+        "On `limits_step_faults`, one gain at a time (`python -m supercav_cosim.tuning --robustness`; "
+        "`tests/test_constrained.py` checks the envelope for `ftc_constrained`). max |z - z_d| over 8-20 s, or "
+        "that the vehicle left the envelope:",
+        "",
+        "| gain x factor | paper FTC, retuned | ftc_constrained |",
+        "|---|---|---|",
+        *robust,
+        "",
+        f"`ftc_constrained` {'keeps the vehicle in the envelope under every one of them' if robust_ok else 'LOSES THE VEHICLE under at least one'}; "
+        f"the retuned paper FTC loses it under {baseline_lost} of them.",
+        "",
+        "## The fault-grid campaign with the limits",
+        "",
+        "`python -m supercav_cosim.campaign scenarios/campaigns/limits_fault_grid.toml --out "
+        "docs/campaigns/limits_fault_grid --engine monolithic`: fin effectiveness offset 0.3-1.0 x onset 2-15 s "
+        "(112 cases) on `limits_step_faults`; success = no divergence and max |z - z_d| over the last 8 s at most "
+        "0.05 m. Wilson 95 % intervals:",
+        "",
+        "| law | cases | successes | rate | 95 % interval | diverged |",
+        "|---|---|---|---|---|---|",
+        *camp,
+        "",
+        f"![heatmap]({Path('campaigns') / campaign.name / 'heatmap.png'})" if heatmap.is_file() else "",
+        "",
+        "The cases `ftc_constrained` fails:",
+        "",
+        *[f"- {c}" for c in failed],
+        "",
+        "## Without limits: the paper's scenarios",
+        "",
+        "max |z - z_d| after the fault onset (5 s). The paper's FTC with its Section 4 gains and no limits; "
+        "`ftc_constrained` with its tuned gains and the limits of `limits_step_faults` as its own design limits "
+        "(`[controller.limits]`; the actuators themselves are unlimited, as in the paper); and `ftc_constrained` "
+        "with the tuned gains and no limits at all. With no limits and omega_f = inf, `ftc_constrained` with the "
+        "paper's gains is the paper's FTC exactly (`tests/test_constrained.py`).",
+        "",
+        "| scenario | paper FTC | ftc_constrained, design limits (ratio) | ftc_constrained, no limits at all |",
+        "|---|---|---|---|",
+        *paper,
+        "",
+        "Gains tuned for limits are high gains: with no limit at all their first command is many radians, and "
+        "the vehicle leaves the envelope within the first steps of the step scenario. A controller tuned for "
+        "limited actuators is meant to be given its limits; they are its parameters.",
+    ]
+    path = out / "BEYOND.md"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m supercav_cosim.beyond", description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", default=str(DOCS_DIR), metavar="DIR", help="output folder (default: docs/)")
+    p.add_argument("--campaign", default=str(DOCS_DIR / "campaigns" / "limits_fault_grid"), metavar="DIR",
+                   help="the limits fault-grid campaign's results")
+    args = p.parse_args(argv)
+    path = write_beyond(Path(args.out), Path(args.campaign))
+    print(f"report: {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
