@@ -137,6 +137,12 @@ def paper_rows() -> list[str]:
     return rows
 
 
+def other_scenario_rows(name: str = "mismatch_stuck_fin") -> list[str]:
+    """Every law of another shipped scenario with limits: outcome and max |z - z_d| over 8 s to the end."""
+    s = load_scenario(SCENARIO_DIR / f"{name}.toml")
+    return [f"| {LAW_NAME[law]} | {_fmt(case_error(s.path, law, [], 8.0))} |" for law in s.laws]
+
+
 def campaign_rows(folder: Path) -> list[str]:
     path = folder / "cases.csv"
     if not path.is_file():
@@ -251,10 +257,16 @@ def write_beyond(out: Path, campaign: Path) -> Path:
         "",
         *tuning_rows(out / "beyond" / "tuning_ftc_constrained.csv"),
         "",
-        "What the search found: a soft depth channel and a stiff pitch channel (kappa2_2 well above kappa2_1), "
-        "a fast adaptation (large lambda) with a wide boundary layer, and little leakage (small epsilon0). "
-        "The fin is the only actuator that makes a pitch moment, and a loss of its effectiveness is first a "
-        "pitch disturbance.",
+        "What the search found (the six best, all with one failed run): a soft depth loop and a stiffer pitch "
+        "loop (kappa1_1 2.5-6 against kappa1_2 9-15 1/s), stiff inner loops (kappa2 25-60 1/s), a fast adaptation "
+        "(lambda 500-800, the paper's is 2) with a wide boundary layer (0.06-0.09), and a leakage that starts "
+        "lower and lasts longer than the paper's (epsilon0 3-4 against 20, gamma about 0.2 against 2), which keeps "
+        "rho_hat bounded under the large lambda. The fin is the only actuator that makes a pitch moment, so a loss "
+        "of its effectiveness is first a pitch disturbance; in the runs that fail, the tail reaches the cavity "
+        "wall within about 0.1 s of the fault and the planing force (9) of the paper's reading, which pushes the "
+        "tail further out, then takes the vehicle out of the envelope. The one fault case the result fails, in the "
+        "tuning as in the campaign below, is among the harshest: the fin's effectiveness down to 0.2-0.4 "
+        "(offset 0.3) at 4 s, while the cavitator is still whole.",
         "",
         "## Robustness: each gain -50 % and +50 %",
         "",
@@ -285,6 +297,26 @@ def write_beyond(out: Path, campaign: Path) -> Path:
         "The cases `ftc_constrained` fails:",
         "",
         *[f"- {c}" for c in failed],
+        "",
+        "Out of sample (none of its draws was used by the tuning): `scenarios/campaigns/limits_monte_carlo.toml`, "
+        "the 200 draws of the `monte_carlo` campaign (fault magnitudes, frequencies and onsets 2-10 s on both "
+        "actuators, a fin bias, a plant +-5 % off the controller's model in sigma, C_x0, n and m) on "
+        "`limits_step_faults`, same success test (`docs/campaigns/limits_monte_carlo`):",
+        "",
+        "| law | cases | successes | rate | 95 % interval | diverged |",
+        "|---|---|---|---|---|---|",
+        *campaign_rows(campaign.parent / "limits_monte_carlo"),
+        "",
+        "## Another scenario: a stuck fin, model mismatch and other limits",
+        "",
+        "`scenarios/mismatch_stuck_fin.toml`: the plant's sigma, C_x0, n and m a few per cent off the controller's "
+        "model, the fin stuck from 5 to 7 s, fin +-30 deg, cavitator +-20 deg, 300 deg/s; the paper's laws with "
+        "the softer gains of that scenario, `ftc_constrained` with the gains tuned above (not tuned on it). "
+        "max |z - z_d| from 8 s to the end (15 s):",
+        "",
+        "| law | max \\|z - z_d\\| over 8-15 s |",
+        "|---|---|",
+        *other_scenario_rows(),
         "",
         "## Without limits: the paper's scenarios",
         "",
