@@ -198,11 +198,11 @@ class ControllerConfig:
                 h: float, t_start: float = 0.0) -> tuple[tuple[float, float], FilterMemory]:
         """(rho_hat, filter memory) at t + h.  The conventional law has no adaptation (rho_hat stays as it is);
         only the constrained law has a filter memory; its update (32) is driven by v2 = e2 - chi2."""
-        if self.law == "backstepping":
-            return rho_hat, memory
-        rho_hat = advance_adaptation(rho_hat, sample.v2, t, h, self.gains, t_start)
+        if self.law == "ftc":
+            return advance_adaptation(rho_hat, sample.e2, t, h, self.gains, t_start), memory
         if self.law == "ftc_constrained":
-            memory = advance_filter_memory(sample, t, h, self.model, self.gains)
+            return (advance_adaptation(rho_hat, sample.v2, t, h, self.gains, t_start),
+                    advance_filter_memory(sample, t, h, self.model, self.gains))
         return rho_hat, memory
 
 
