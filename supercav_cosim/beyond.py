@@ -51,16 +51,16 @@ def _fmt(err: float) -> str:
     return "left the envelope" if err == math.inf else f"{err:.2e} m"
 
 
-def limits_table(out: Path) -> tuple[list[str], dict]:
+def limits_table(out: Path) -> list[str]:
+    """The three laws on limits_step_faults: a table row each, and the two figures."""
     s = load_scenario(LIMITS_SCENARIO)
-    runs, rows, numbers = {}, [], {}
+    runs, rows = {}, []
     for law in LAWS:
         tr, div = _run(s, law)
         runs[law] = tr
         e = tracking_errors(tr, s, law)["z"]
         late = np.abs(e[tr.time >= SCENARIO_BOUND[0]])
         err = float(late.max()) if div is None and late.size else math.inf
-        numbers[law] = err
         h = np.diff(tr.time)
         rates = [np.max(np.abs(np.diff(tr[f"controller.delta_{c}_cmd"])[:-1] / h[:-1])) for c in "fc"]
         # what the actuator block's own saturation/rate limit removed: applied - (g * command + d)
@@ -89,7 +89,7 @@ def limits_table(out: Path) -> tuple[list[str], dict]:
     fig.tight_layout()
     fig.savefig(out / "beyond" / "limits_depth_error.png", dpi=90)
     plt.close(fig)
-    return rows, numbers
+    return rows
 
 
 def cliff_rows() -> list[str]:
@@ -184,7 +184,7 @@ def tuning_rows(path: Path, n: int = 8) -> list[str]:
 def write_beyond(out: Path, campaign: Path) -> Path:
     """Run everything and write ``out/BEYOND.md`` (module docstring)."""
     (out / "beyond").mkdir(parents=True, exist_ok=True)
-    table, errs = limits_table(out)
+    table = limits_table(out)
     cliffs = cliff_rows()
     robust, robust_ok, baseline_lost = robustness_rows()
     paper = paper_rows()
