@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .campaign import wilson
+from .campaign import law_counts, wilson
 from .loop import Diverged, simulate
-from .metrics import tracking_errors
+from .metrics import tracking_errors, window_max
 from .project import DOCS_DIR, SCENARIO_DIR
 from .report import _plt, scenario_figure
 from .scenario import load_scenario
@@ -51,16 +51,16 @@ def _fmt(err: float) -> str:
     return "left the envelope" if err == math.inf else f"{err:.2e} m"
 
 
-def limits_table(out: Path) -> list[str]:
-    """The three laws on limits_step_faults: a table row each, and the two figures."""
+def limits_table(out: Path) -> tuple[list[str], dict[str, float]]:
+    """The three laws on limits_step_faults: a table row each and max |e_z| over 8-20 s by law; the two figures."""
     s = load_scenario(LIMITS_SCENARIO)
-    runs, rows = {}, []
+    runs, rows, errors = {}, [], {}
     for law in LAWS:
         tr, div = _run(s, law)
         runs[law] = tr
-        e = tracking_errors(tr, s, law)["z"]
-        late = np.abs(e[tr.time >= SCENARIO_BOUND[0]])
-        err = float(late.max()) if div is None and late.size else math.inf
+        err = window_max(tr.time, tracking_errors(tr, s, law)["z"], SCENARIO_BOUND[0], s.stop) if div is None \
+            else math.inf
+        errors[law] = err
         h = np.diff(tr.time)
         rates = [np.max(np.abs(np.diff(tr[f"controller.delta_{c}_cmd"])[:-1] / h[:-1])) for c in "fc"]
         # what the actuator block's own saturation/rate limit removed: applied - (g * command + d)
@@ -89,12 +89,12 @@ def limits_table(out: Path) -> list[str]:
     fig.tight_layout()
     fig.savefig(out / "beyond" / "limits_depth_error.png", dpi=90)
     plt.close(fig)
-    return rows
+    return rows, errors
 
 
-def cliff_rows() -> list[str]:
+def cliff_rows(baseline_error: float) -> list[str]:
     """The baseline's gains changed as in :data:`CLIFFS`, for the paper FTC and for ftc_constrained given the
-    same (changed) baseline gains in place of its own."""
+    same (changed) baseline gains in place of its own; ``baseline_error`` is the paper FTC's, unchanged."""
     s = load_scenario(LIMITS_SCENARIO)
     as_baseline = [f"controller.ftc_constrained.{k}={s.controller_values[k]!r}" for k in s.law_values["ftc_constrained"]]
     rows = []
@@ -104,7 +104,7 @@ def cliff_rows() -> list[str]:
                           as_baseline + [f"controller.ftc_constrained.{x}" for x in sets], SCENARIO_BOUND[0])
         rows.append(f"| {', '.join(sets)} | {_fmt(paper)} | {_fmt(mine)} |")
     unchanged = case_error(LIMITS_SCENARIO, "ftc_constrained", as_baseline, SCENARIO_BOUND[0])
-    return [f"| (none: the baseline's gains) | {_fmt(case_error(LIMITS_SCENARIO, 'ftc', [], SCENARIO_BOUND[0]))} | "
+    return [f"| (none: the baseline's gains) | {_fmt(baseline_error)} | "
             f"{_fmt(unchanged)} |"] + rows
 
 
@@ -150,13 +150,10 @@ def campaign_rows(folder: Path) -> list[str]:
     rows = list(csv.DictReader(path.open()))
     out = []
     for law in LAWS:
-        mine = [r for r in rows if r["law"] == law]
-        if not mine:
-            continue
-        ok = sum(r["success"] == "true" for r in mine)
-        div = sum(r["outcome"] == "diverged" for r in mine)
-        lo, hi = wilson(ok, len(mine))
-        out.append(f"| {LAW_NAME[law]} | {len(mine)} | {ok} | {ok / len(mine):.3f} | {lo:.3f}-{hi:.3f} | {div} |")
+        n, ok, div, _ = law_counts(rows, law)
+        if n:
+            lo, hi = wilson(ok, n)
+            out.append(f"| {LAW_NAME[law]} | {n} | {ok} | {ok / n:.3f} | {lo:.3f}-{hi:.3f} | {div} |")
     return out
 
 
@@ -184,8 +181,8 @@ def tuning_rows(path: Path, n: int = 8) -> list[str]:
 def write_beyond(out: Path, campaign: Path) -> Path:
     """Run everything and write ``out/BEYOND.md`` (module docstring)."""
     (out / "beyond").mkdir(parents=True, exist_ok=True)
-    table = limits_table(out)
-    cliffs = cliff_rows()
+    table, errors = limits_table(out)
+    cliffs = cliff_rows(errors["ftc"])
     robust, robust_ok, baseline_lost = robustness_rows()
     paper = paper_rows()
     camp = campaign_rows(campaign)

@@ -440,6 +440,13 @@ def wilson(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float,
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+def law_counts(rows: list[Mapping[str, str]], law: str) -> tuple[int, int, int, int]:
+    """(cases, successes, diverged, errors) of ``law`` among the rows of a cases.csv."""
+    mine = [r for r in rows if r["law"] == law]
+    return (len(mine), sum(r["success"] == "true" for r in mine), sum(r["outcome"] == "diverged" for r in mine),
+            sum(r["outcome"] == "error" for r in mine))
+
+
 def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
     """DIR/summary.md and its plots from DIR/cases.csv."""
     import matplotlib
@@ -461,11 +468,9 @@ def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
                 or "nothing else") + ".", "",
              "| law | cases | success | rate | 95 % interval (Wilson) | diverged | errors |", "|---|---|---|---|---|---|---|"]
     for law in laws:
-        lr = [r for r in rows if r["law"] == law]
-        ok = sum(r["success"] == "true" for r in lr)
-        lo, hi = wilson(ok, len(lr))
-        lines.append(f"| {law} | {len(lr)} | {ok} | {ok / max(1, len(lr)):.3f} | {lo:.3f}-{hi:.3f} | "
-                     f"{sum(r['outcome'] == 'diverged' for r in lr)} | {sum(r['outcome'] == 'error' for r in lr)} |")
+        n, ok, diverged, errors = law_counts(rows, law)
+        lo, hi = wilson(ok, n)
+        lines.append(f"| {law} | {n} | {ok} | {ok / max(1, n):.3f} | {lo:.3f}-{hi:.3f} | {diverged} | {errors} |")
     metric = campaign.success[0].column if campaign.success else "iae.z"
 
     def value(r, key):

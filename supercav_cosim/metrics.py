@@ -20,7 +20,8 @@ def tracking_errors(traj: Trajectory, scenario: Scenario, law: str) -> dict[str,
     return {s: traj[f"plant.{s}"] - refs[:, i] for i, s in enumerate(SIGNALS)}
 
 
-def _window_max(t: np.ndarray, e: np.ndarray, t0: float, t1: float) -> float | None:
+def window_max(t: np.ndarray, e: np.ndarray, t0: float, t1: float) -> float | None:
+    """max |e| over the rows with t0 <= t <= t1 (1e-12 s of slack); None when there is none."""
     sel = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
     return float(np.max(np.abs(e[sel]))) if sel.any() else None
 
@@ -50,7 +51,7 @@ def law_metrics(traj: Trajectory, scenario: Scenario, law: str) -> dict[str, Any
     out: dict[str, Any] = {
         "final_error": {s: float(e[-1]) for s, e in errors.items()},
         "iae": {s: float(np.trapezoid(np.abs(e), t)) for s, e in errors.items()},
-        "max_abs_error": [{"window": [w0, w1], **{s: _window_max(t, e, w0, w1) for s, e in errors.items()}}
+        "max_abs_error": [{"window": [w0, w1], **{s: window_max(t, e, w0, w1) for s, e in errors.items()}}
                           for w0, w1 in windows],
         "max_abs_error_run": {s: float(np.max(np.abs(e))) for s, e in errors.items()},  # the whole run
         "peak_deflection": {c: float(np.max(np.abs(traj[c]))) for c in

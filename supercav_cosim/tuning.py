@@ -32,7 +32,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .loop import Diverged, simulate
-from .metrics import tracking_errors
+from .metrics import tracking_errors, window_max
 from .project import ROOT
 from .scenario import load_scenario
 
@@ -64,8 +64,7 @@ def case_error(scenario_path: str | Path, law: str, overrides: list[str], settle
         tr = simulate(s, law, "monolithic")
     except Diverged:
         return math.inf
-    e = tracking_errors(tr, s, law)["z"]
-    return float(np.max(np.abs(e[tr.time >= settled - 1e-12])))
+    return window_max(tr.time, tracking_errors(tr, s, law)["z"], settled, s.stop)
 
 
 def gain_overrides(law: str, gains: Mapping[str, float]) -> list[str]:

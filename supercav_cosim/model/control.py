@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, NamedTuple
 
+from .faults import saturation
 from .nominal import NominalModel
 from .parameters import GAIN_SPECS, LIMIT_SPECS, default, default_field
 from .reference import RefSample
@@ -63,8 +64,8 @@ class ActuatorLimits:
     rate: tuple[float, float] = field(default=(default(LIMIT_SPECS, "rate"),) * 2)
 
     def clip(self, u: tuple[float, float]) -> tuple[float, float]:
-        """u clipped to the magnitude limits."""
-        return (max(-self.u_max[0], min(self.u_max[0], u[0])), max(-self.u_max[1], min(self.u_max[1], u[1])))
+        """u clipped to the magnitude limits (the saturation of Eq 18, per actuator)."""
+        return saturation(u[0], self.u_max[0]), saturation(u[1], self.u_max[1])
 
     @classmethod
     def from_values(cls, v: Mapping[str, Any]) -> "ActuatorLimits":
@@ -177,7 +178,7 @@ def _scale_into(v: tuple[float, float], bounds: tuple[float, float]) -> tuple[fl
             s = min(s, b / abs(vi))
     if s == 1.0:
         return v
-    return (max(-bounds[0], min(bounds[0], v[0] * s)), max(-bounds[1], min(bounds[1], v[1] * s)))
+    return saturation(v[0] * s, bounds[0]), saturation(v[1] * s, bounds[1])
 
 
 def command_filter(u_law: tuple[float, float], previous: tuple[float, float], dt: float, limits: ActuatorLimits,
