@@ -1,7 +1,7 @@
 """Benchmark of the campaign runner: cases per second with 1 and 2 local workers, and the cost per case
 beyond the run itself.
 
-    python benchmarks/bench_campaign.py [--cases N] [--stop S] [--engine cosim|monolithic]
+    python benchmarks/bench_campaign.py [--cases N] [--stop S] [--engine cosim|monolithic] [--markdown FILE]
 
 A grid of N cases of paper_step_faults (fin effectiveness offsets, S simulated seconds, both laws) is run by
 the campaign runner with 1 and then 2 workers into fresh folders, and the same cases one after another
@@ -17,6 +17,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from markdown_section import machine, write_section  # noqa: E402
 from supercav_cosim.campaign import cases, load_campaign, overrides, run_campaign  # noqa: E402
 from supercav_cosim.fmus import build_fmus, fmus_are_current  # noqa: E402
 from supercav_cosim.project import BUILD_DIR  # noqa: E402
@@ -28,6 +29,8 @@ def main():
     p.add_argument("--cases", type=int, default=16)
     p.add_argument("--stop", type=float, default=5.0)
     p.add_argument("--engine", choices=("cosim", "monolithic"), default="cosim")
+    p.add_argument("--markdown", type=Path, metavar="FILE",
+                   help="also write the figures as a section of FILE (docs/PERFORMANCE.md)")
     args = p.parse_args()
     if args.engine == "cosim" and not fmus_are_current(BUILD_DIR):
         build_fmus(BUILD_DIR)
@@ -53,19 +56,28 @@ def main():
                      fmu_dir=str(BUILD_DIR) if args.engine == "cosim" else None)
     alone = time.perf_counter() - t0
     n = len(cases(campaign))
-    print(f"{n} cases of paper_step_faults ({args.stop:g} s, ftc and backstepping), engine {args.engine}")
-    print(f"runs alone, one after another  {alone:7.2f} s   {n / alone:6.2f} cases/s")
-    for w in (1, 2):
-        t = walls[w]
-        print(f"campaign, {w} worker{'s' if w > 1 else ' '}             {t:7.2f} s   {n / t:6.2f} cases/s")
-    print(f"campaign, 1 worker, {2 * n} cases     {walls['1x2']:7.2f} s")
-    print(f"speed-up with 2 workers        {walls[1] / walls[2]:7.2f} x   (target >= 1.8 x)")
     per_case = (walls["1x2"] - walls[1]) / n   # what one more case costs the campaign
     fixed = walls[1] - n * per_case             # what the campaign costs once (pool, imports, summary)
-    print(f"a case in the campaign         {per_case:7.3f} s, run alone {alone / n:.3f} s: overhead per case "
-          f"{100 * (per_case * n / alone - 1):.1f} % (target <= 5 %); once per campaign {fixed:.2f} s (the worker "
-          f"processes, their imports, cases.csv, summary.md and its plot)")
-
+    rows = [("runs alone, one after another", alone, n)] + [
+        (f"campaign, {w} worker{'s' if w > 1 else ''}", walls[w], n) for w in (1, 2)] + [
+        (f"campaign, 1 worker, {2 * n} cases", walls["1x2"], 2 * n)]
+    lines = [f"{n} cases of paper_step_faults ({args.stop:g} s, ftc and backstepping), engine {args.engine}"]
+    lines += [f"{name:32s} {t:7.2f} s   {k / t:6.2f} cases/s" for name, t, k in rows]
+    lines += [f"speed-up with 2 workers        {walls[1] / walls[2]:7.2f} x   (target >= 1.8 x)",
+              f"a case in the campaign         {per_case:7.3f} s, run alone {alone / n:.3f} s: overhead per case "
+              f"{100 * (per_case * n / alone - 1):.1f} % (target <= 5 %); once per campaign {fixed:.2f} s (the worker "
+              f"processes, their imports, cases.csv, summary.md and its plot)"]
+    print("\n".join(lines))
+    if args.markdown:
+        md = [f"## Campaign throughput\n\n`python benchmarks/bench_campaign.py` ({machine()}): {n} cases of "
+              f"paper_step_faults ({args.stop:g} s, ftc and backstepping), engine {args.engine}.\n",
+              "| how | wall s | cases/s |", "|---|---|---|"]
+        md += [f"| {name} | {t:.2f} | {k / t:.2f} |" for name, t, k in rows]
+        md.append(f"\nSpeed-up with 2 workers {walls[1] / walls[2]:.2f} x (target >= 1.8 x). A case costs the "
+                  f"campaign {per_case:.3f} s against {alone / n:.3f} s alone: overhead per case "
+                  f"{100 * (per_case * n / alone - 1):.1f} % (target <= 5 %); the campaign costs {fixed:.2f} s once "
+                  "(the worker processes, their imports, cases.csv, summary.md and its plot).")
+        write_section(args.markdown, "bench_campaign", "\n".join(md))
 
 if __name__ == "__main__":
     main()

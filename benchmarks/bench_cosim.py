@@ -2,6 +2,7 @@
 by side in one run, and the cost of single FMI calls in a C host.
 
     python benchmarks/bench_cosim.py [--repeat N] [--law ftc|backstepping] [--stop S] [--skip-external]
+                                     [--markdown docs/PERFORMANCE.md]
 
 Engines: the monolithic engine (the blocks in-process, no FMI); the project's fmpy master, Gauss-Seidel and
 Jacobi; DNV libcosim (libcosimpy) and Ecos (ecospy) on build/SupercavLoop.ssp; FMPy's own simulate_ssp on the
@@ -25,6 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from markdown_section import machine, write_section  # noqa: E402
 from supercav_cosim.build import write_system_files  # noqa: E402
 from supercav_cosim.cosim import master  # noqa: E402
 from supercav_cosim.fmus import build_fmus, fmus_are_current  # noqa: E402
@@ -138,6 +140,8 @@ def main():
     p.add_argument("--law", default="ftc", choices=tuple(LAWS))
     p.add_argument("--stop", type=float, default=20.0, help="simulated seconds (default 20)")
     p.add_argument("--skip-external", action="store_true", help="only the project's engines")
+    p.add_argument("--markdown", type=Path, metavar="FILE",
+                   help="also write the tables as a section of FILE (docs/PERFORMANCE.md)")
     p.add_argument("--one-engine", choices=("libcosim", "ecos"), help=argparse.SUPPRESS)
     args = p.parse_args()
     fmu_dir = ROOT / "build"
@@ -175,30 +179,50 @@ def main():
         rows.append(("  the same on one core", on_one_core("ecos", args.stop, args.repeat), None))
         rows.append(("FMPy simulate_ssp", min(run_fmpy_ssp(ssp, args.stop, s.step) for _ in range(args.repeat)), None))
 
+    md = [f"## Engines side by side\n\n`python benchmarks/bench_cosim.py` ({machine()}): paper_step_faults, "
+          f"law {args.law}, {steps} steps of {s.step:g} s, best of {args.repeat}. The project's wall time includes "
+          "unzipping, loading and initialising the FMUs; its stepping loop alone is what the ratio targets are "
+          "about (libcosim, Ecos and FMPy are timed for stepping only).\n",
+          "| engine | wall s | us per step | ratio to monolithic | stepping only, us per step | ratio |",
+          "|---|---|---|---|---|---|"]
     print(f"paper_step_faults, law {args.law}, {steps} steps of {s.step:g} s, best of {args.repeat}")
     print(f"{'engine':34s} {'wall s':>8s} {'us/step':>8s} {'ratio':>6s}   {'stepping only':>14s}")
     for name, t, loop in rows:
         extra = f"{1e6 * loop / steps:8.1f} us {loop / t_mono:5.2f} x" if loop else ""
         print(f"{name:34s} {t:8.3f} {1e6 * t / steps:8.1f} {t / t_mono:6.2f}   {extra}")
+        md.append(f"| {name.strip()} | {t:.3f} | {1e6 * t / steps:.1f} | {t / t_mono:.2f} | "
+                  + (f"{1e6 * loop / steps:.1f} | {loop / t_mono:.2f} |" if loop else " | |"))
     print(f"Gauss-Seidel results identical to the monolithic engine: {identical}")
     print("targets: Gauss-Seidel stepping <= 2.0 x; libcosim, Ecos <= 4.0 x (libcosim, Ecos and FMPy are timed for "
           "stepping only; the project's wall time includes loading the FMUs)")
+    md.append(f"\nGauss-Seidel results identical to the monolithic engine: {identical}. Targets: Gauss-Seidel "
+              "stepping <= 2.0 x; libcosim, Ecos <= 4.0 x.\n")
 
     print("\nFMI calls in a C host (us per call; set = all inputs, get = all outputs; target <= 0.2 us)")
+    md += ["## FMI calls in a C host\n\n`benchmarks/fmi_calls.c`, microseconds per call (set = all inputs, "
+           "get = all outputs; target <= 0.2 us).\n", "| FMU | fmi2SetReal | inputs | fmi2GetReal | outputs | "
+           "fmi2DoStep |", "|---|---|---|---|---|---|"]
     for model, f in c_call_costs(fmu_dir).items():
         print(f"  {model:24s} set {f['set']:6.3f} ({f['n_in']} values)  get {f['get']:6.3f} ({f['n_out']} values)"
               f"  doStep {f['step']:6.2f}")
+        md.append(f"| {model} | {f['set']:.3f} | {f['n_in']} | {f['get']:.3f} | {f['n_out']} | {f['step']:.2f} |")
 
     per_step, loop_us = gauss_seidel_breakdown(s, args.law, fmu_dir, steps)
     print(f"\nWhere a Gauss-Seidel step goes (us per step, each call timed: the loop took {loop_us:.1f} us a step "
           f"so, against {1e6 * rows[1][2] / steps:.1f} untimed)")
-    kinds = {}
+    md += [f"\n## Where a Gauss-Seidel step goes\n\nMicroseconds per step, each call timed (which adds about "
+           f"1 us a call: the loop took {loop_us:.1f} us a step so, against {1e6 * rows[1][2] / steps:.1f} "
+           "untimed).\n", "| instance | call | us per step |", "|---|---|---|"]
     for (inst, kind), us in sorted(per_step.items()):
         print(f"  {inst:10s} {kind:16s} {us:6.2f}")
-        kinds[kind] = kinds.get(kind, 0.0) + us
+        md.append(f"| {inst} | {kind} | {us:.2f} |")
     timed = sum(per_step.values())
     print(f"  {'all FMI calls and copies':27s} {timed:6.2f}; the master's loop around them {loop_us - timed:6.2f}; "
           f"the monolithic step {1e6 * t_mono / steps:.2f}")
+    md.append(f"\nAll FMI calls and copies {timed:.2f} us; the master's loop around them {loop_us - timed:.2f} us; "
+              f"the monolithic step {1e6 * t_mono / steps:.2f} us.")
+    if args.markdown:
+        write_section(args.markdown, "bench_cosim", "\n".join(md))
 
 
 if __name__ == "__main__":

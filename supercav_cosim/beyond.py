@@ -24,12 +24,12 @@ import numpy as np
 from .campaign import law_counts, wilson
 from .loop import Diverged, simulate
 from .metrics import tracking_errors, window_max
-from .project import DOCS_DIR, SCENARIO_DIR
+from .project import DOCS_DIR
 from .report import _plt, scenario_figure
 from .scenario import load_scenario
 from .tuning import ROBUSTNESS_GAINS, SCENARIO_BOUND, TUNING_CASES, case_error, robustness
 
-LIMITS_SCENARIO = SCENARIO_DIR / "limits_step_faults.toml"
+LIMITS_SCENARIO = "limits_step_faults"
 LAWS = ("ftc", "backstepping", "ftc_constrained")
 LAW_NAME = {"ftc": "paper FTC, retuned", "backstepping": "backstepping (25)", "ftc_constrained": "ftc_constrained"}
 #: the hand-retuned paper FTC's neighbours that lose the vehicle (the issue's cliffs)
@@ -126,10 +126,10 @@ def paper_rows() -> list[str]:
     design = {k: v for k, v in tuned.controller_values.items() if k.startswith("limits.")}
     rows = []
     for name in PAPER_FAULT_SCENARIOS:
-        path = SCENARIO_DIR / f"{name}.toml"
+        path = name
         base = [f"controller.ftc_constrained.{k}={v!r}" for k, v in gains.items()]
         s0 = load_scenario(path)
-        onset = s0.faults.event_times()[0]
+        onset = s0.fault_onset
         errs = [case_error(path, "ftc", [], onset),
                 case_error(path, "ftc_constrained", base + [f"controller.{k}={v!r}" for k, v in design.items()], onset),
                 case_error(path, "ftc_constrained", base, onset)]
@@ -139,8 +139,8 @@ def paper_rows() -> list[str]:
 
 def other_scenario_rows(name: str = "mismatch_stuck_fin") -> list[str]:
     """Every law of another shipped scenario with limits: outcome and max |z - z_d| over 8 s to the end."""
-    s = load_scenario(SCENARIO_DIR / f"{name}.toml")
-    return [f"| {LAW_NAME[law]} | {_fmt(case_error(s.path, law, [], 8.0))} |" for law in s.laws]
+    s = load_scenario(name)
+    return [f"| {LAW_NAME[law]} | {_fmt(case_error(name, law, [], 8.0))} |" for law in s.laws]
 
 
 def campaign_rows(folder: Path) -> list[str]:
@@ -336,13 +336,14 @@ def write_beyond(out: Path, campaign: Path) -> Path:
     return path
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m supercav_cosim.beyond", description=__doc__.split("\n\n")[0])
+def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.beyond") -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default=str(DOCS_DIR), metavar="DIR", help="output folder (default: docs/)")
-    p.add_argument("--campaign", default=str(DOCS_DIR / "campaigns" / "limits_fault_grid"), metavar="DIR",
-                   help="the limits fault-grid campaign's results")
+    p.add_argument("--campaign", default=None, metavar="DIR",
+                   help="the limits fault-grid campaign's results (default: OUT/campaigns/limits_fault_grid)")
     args = p.parse_args(argv)
-    path = write_beyond(Path(args.out), Path(args.campaign))
+    out = Path(args.out)
+    path = write_beyond(out, Path(args.campaign) if args.campaign else out / "campaigns" / "limits_fault_grid")
     print(f"report: {path}")
     return 0
 

@@ -17,7 +17,7 @@ from .fmi.build import BuildError, build_fmu
 from .fmi.runtime import RUNTIMES
 from .fmus import build_fmus, fmus_are_current
 from .loop import loop_system
-from .project import BUILD_DIR, SCENARIO_DIR
+from .project import BUILD_DIR
 from .scenario import ScenarioError, load_scenario
 
 __all__ = ["build_fmu", "build_fmus", "fmus_are_current", "write_system_files", "main"]
@@ -31,7 +31,7 @@ def write_system_files(out: str | Path, scenario_path: str | Path, law: str, qui
     out : str or Path
         The folder that holds the three FMUs (:func:`~.fmus.build_fmus`); the files are written beside them.
     scenario_path : str or Path
-        The scenario whose parameters the files carry.
+        The scenario whose parameters the files carry: a file or a shipped scenario's name.
     law : str
         The control law of the controller component.
     quiet : bool
@@ -63,15 +63,16 @@ def write_system_files(out: str | Path, scenario_path: str | Path, law: str, qui
     return ssp, osp
 
 
-DEFAULT_SCENARIO = SCENARIO_DIR / "paper_step_faults.toml"
+#: the shipped scenario the system files carry unless --scenario names another
+DEFAULT_SCENARIO = "paper_step_faults"
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m supercav_cosim.build",
-                                description="Build the FMUs, SupercavLoop.ssp and OspSystemStructure.xml.")
-    p.add_argument("--out", default=str(BUILD_DIR), metavar="DIR", help="output folder (default: build/)")
-    p.add_argument("--scenario", default=str(DEFAULT_SCENARIO), metavar="SCENARIO.toml",
-                   help="scenario whose parameters the SSP and OSP files carry (default: paper_step_faults)")
+def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.build") -> int:
+    p = argparse.ArgumentParser(prog=prog, description="Build the FMUs, SupercavLoop.ssp and OspSystemStructure.xml.")
+    p.add_argument("--out", default=str(BUILD_DIR), metavar="DIR", help="output folder (default: ./build)")
+    p.add_argument("--scenario", default=DEFAULT_SCENARIO, metavar="SCENARIO",
+                   help="scenario whose parameters the SSP and OSP files carry: a file or a shipped scenario's name "
+                        f"(default: {DEFAULT_SCENARIO})")
     p.add_argument("--law", default="ftc", help="control law of the system files: ftc (default), backstepping or "
                    "ftc_constrained (one of the scenario's laws)")
     p.add_argument("--runtime", choices=RUNTIMES, default="bundled",

@@ -1,13 +1,14 @@
 """Fault campaigns: many runs of one scenario over a grid of values and random draws, locally or on Dask.
 
-    python -m supercav_cosim.campaign CAMPAIGN.toml --out DIR [--workers N] [--scheduler ADDRESS]
+    python -m supercav_cosim.campaign CAMPAIGN --out DIR [--workers N] [--scheduler ADDRESS]
         [--engine cosim|monolithic] [--keep-trajectories] [--quiet]
-    python -m supercav_cosim.campaign --summary DIR
+    python -m supercav_cosim.campaign [CAMPAIGN] --summary DIR
+    python -m supercav_cosim.campaign --list
 
-A campaign file::
+CAMPAIGN is a campaign file or the name of a shipped campaign (``--list``).  A campaign file::
 
     description = "..."
-    scenario = "../paper_step_faults.toml"     # the base scenario, relative to this file
+    scenario = "../paper_step_faults.toml"     # the base scenario: a path relative to this file, or a shipped name
     laws = ["ftc", "backstepping"]             # optional: default the scenario's laws
     [grid]                                     # optional: the cartesian product; keys as `run --set` takes them
     "faults.fin.effectiveness.offset" = [0.4, 0.6, 0.8]
@@ -24,8 +25,9 @@ A case is one set of values; it runs every law through :func:`~.run.run_scenario
 ``--set`` overrides (and the success windows as ``metrics.windows``), so its metrics are those of ``run``.
 Results: ``DIR/cases/<case>/metrics.json`` (and the CSVs with ``--keep-trajectories``), each case written
 atomically as it finishes; ``DIR/cases.csv``, a row per case and law; ``DIR/summary.md`` and its plots.
-Running the same command again resumes: finished cases are not run again.  Exit status 0; 2 for a bad
-campaign file (one line, nothing written); 1 when cases failed (their rows say ``error``).
+Running the same command again resumes: finished cases are not run again (``DIR/campaign.json`` records the
+campaign as it was named, and refuses another one in the same folder).  Exit status 0; 2 for a bad campaign
+file (one line, nothing written); 1 when cases failed (their rows say ``error``).
 """
 from __future__ import annotations
 
@@ -48,6 +50,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+from . import catalog
 from .scenario import SIGNALS, ScenarioError, load_scenario
 
 TOP_KEYS = {"description", "scenario", "laws", "grid", "random", "success"}
@@ -86,11 +89,14 @@ class Bound:
 
 @dataclass(frozen=True)
 class Campaign:
-    """A validated campaign file."""
+    """A validated campaign file.  ``source`` and ``scenario_source`` are how the campaign and its base
+    scenario are recorded in results: as given (relative to where the command ran) or by shipped name."""
 
     path: Path
+    source: str
     description: str
     scenario: Path
+    scenario_source: str
     laws: tuple[str, ...]
     grid: Mapping[str, list]
     samples: int
@@ -134,7 +140,7 @@ def load_campaign(path: str | Path) -> Campaign:
     Parameters
     ----------
     path : str or Path
-        The TOML file (layout: the module docstring).
+        The TOML file (layout: the module docstring), or the name of a shipped campaign.
 
     Returns
     -------
@@ -146,13 +152,15 @@ def load_campaign(path: str | Path) -> Campaign:
         The first problem found, as ``FILE: KEY = VALUE: reason``; a bad base scenario or a value it rejects
         is reported for the campaign file and the key.
     """
-    path = Path(path)
-    source = str(path)
+    found = catalog.find(path, "campaign")
+    if found is None:
+        raise CampaignError(str(path), "", None, catalog.not_found("campaign"))
+    path, source = found
     try:
         text = path.read_text(encoding="utf-8")
         raw = tomllib.loads(text)
-    except FileNotFoundError:
-        raise CampaignError(source, "", None, "no such file") from None
+    except OSError as e:
+        raise CampaignError(source, "", None, f"cannot be read: {e.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise CampaignError(source, "", None, f"not valid TOML: {e}") from None
     for k, v in raw.items():
@@ -163,7 +171,7 @@ def load_campaign(path: str | Path) -> Campaign:
         raise CampaignError(source, "description", description, "expected a string")
     if not isinstance(raw.get("scenario"), str):
         raise CampaignError(source, "scenario", raw.get("scenario"), "expected the path of the base scenario")
-    scenario_path = (path.parent / raw["scenario"]).resolve()
+    scenario_path, scenario_source = _base_scenario(path, source, raw["scenario"])
     try:
         base = load_scenario(scenario_path)
     except ScenarioError as e:
@@ -249,9 +257,24 @@ def load_campaign(path: str | Path) -> Campaign:
                 raise CampaignError(source, f"success.{key}.{side}", v, "expected a finite number")
             bounds[side] = None if v is None else float(v)
         success.append(Bound(metric, signal, window, bounds["below"], bounds["above"]))
-    return Campaign(path=path, description=description, scenario=scenario_path, laws=tuple(laws), grid=grid,
+    return Campaign(path=path, source=source, description=description, scenario=scenario_path,
+                    scenario_source=scenario_source, laws=tuple(laws), grid=grid,
                     samples=samples, seed=seed, distributions=distributions, success=tuple(success),
                     digest=hashlib.sha256(text.encode()).hexdigest()[:16])
+
+
+def _base_scenario(path: Path, source: str, given: str) -> tuple[Path, str]:
+    """(file, label) of a campaign's base scenario ``given``: a path relative to the campaign file, else a shipped
+    scenario's name; the file is resolved (workers may run elsewhere), the label is not
+    (:func:`~.catalog.label_of`)."""
+    file = path.parent / given
+    if file.is_file():
+        as_given = given if os.path.isabs(given) else os.path.join(os.path.dirname(source), given)
+        return file.resolve(), catalog.label_of(file, as_given)
+    shipped = catalog.find(given, "scenario")
+    if shipped is not None and not Path(given).is_file():
+        return shipped[0].resolve(), shipped[1]
+    return file.resolve(), given  # load_scenario names the missing file
 
 
 def cases(campaign: Campaign) -> list[dict[str, Any]]:
@@ -294,7 +317,7 @@ def run_case(campaign: Campaign, values: Mapping[str, Any], out: Path, engine: s
     try:
         laws = f"simulation.laws={json.dumps(list(campaign.laws))}"
         folder = run_scenario(campaign.scenario, tmp, engine, overrides=overrides(campaign, values) + [laws],
-                              quiet=True, fmu_dir=fmu_dir)
+                              quiet=True, fmu_dir=fmu_dir, source=campaign.scenario_source)
         metrics = json.loads((folder / "metrics.json").read_text(encoding="utf-8"))
         metrics["case"] = {"id": cid, "values": dict(values)}
         for f in folder.iterdir():
@@ -313,7 +336,9 @@ def run_case(campaign: Campaign, values: Mapping[str, Any], out: Path, engine: s
 
 
 def _flatten(law_metrics: Mapping[str, Any]) -> dict[str, Any]:
-    row: dict[str, Any] = {}
+    row: dict[str, Any] = {"fault_onset": law_metrics.get("fault_onset")}
+    for fault, onset in (law_metrics.get("fault_onsets") or {}).items():  # fault_onset.faults.fin.bias: each fault's
+        row[f"fault_onset.{fault}"] = onset
     for key in ("final_error", "iae", "recovery_time", "peak_deflection"):
         for s, v in (law_metrics.get(key) or {}).items():
             row[f"{key}.{s}"] = v
@@ -383,8 +408,7 @@ def run_campaign(campaign: Campaign, out: str | Path, workers: int | None = None
             raise CampaignError(str(campaign.path), "--out", str(out),
                                 f"the folder holds another campaign ({held.get('campaign')}); use another folder")
     (out / "cases").mkdir(parents=True, exist_ok=True)
-    record.write_text(json.dumps({"campaign": str(campaign.path.resolve()), "digest": campaign.digest}) + "\n",
-                      encoding="utf-8")
+    record.write_text(json.dumps({"campaign": campaign.source, "digest": campaign.digest}) + "\n", encoding="utf-8")
     for leftover in (out / "cases").glob(".*"):  # cases in flight when a run was killed
         shutil.rmtree(leftover, ignore_errors=True)
     all_cases = cases(campaign)
@@ -447,8 +471,25 @@ def law_counts(rows: list[Mapping[str, str]], law: str) -> tuple[int, int, int, 
             sum(r["outcome"] == "error" for r in mine))
 
 
+def recorded_campaign(out: Path) -> Campaign:
+    """The campaign ``out/campaign.json`` names (as it was named: a shipped name, or a path from where the
+    campaign ran); raises CampaignError when there is no record or it names nothing here."""
+    record = out / CAMPAIGN_RECORD
+    try:
+        named = json.loads(record.read_text(encoding="utf-8"))["campaign"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise CampaignError(str(record), "", None, "no campaign record here: name the campaign, "
+                            "python -m supercav_cosim.campaign CAMPAIGN --summary DIR") from None
+    try:
+        return load_campaign(named)
+    except CampaignError as e:
+        raise CampaignError(str(record), "campaign", named, f"{e.reason}; name the campaign, "
+                            "python -m supercav_cosim.campaign CAMPAIGN --summary DIR") from None
+
+
 def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
-    """DIR/summary.md and its plots from DIR/cases.csv."""
+    """DIR/summary.md and its plots from DIR/cases.csv (the campaign: ``campaign``, else the one
+    DIR/campaign.json names)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -456,12 +497,12 @@ def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
 
     out = Path(out)
     if campaign is None:
-        campaign = load_campaign(json.loads((out / CAMPAIGN_RECORD).read_text(encoding="utf-8"))["campaign"])
+        campaign = recorded_campaign(out)
     with open(out / "cases.csv", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     laws = list(campaign.laws)
     lines = [f"# Campaign {campaign.path.stem}", "", campaign.description, "",
-             f"Base scenario `{campaign.scenario.name}`; {len(rows) // max(1, len(laws))} cases, laws "
+             f"Base scenario `{campaign.scenario_source}`; {len(rows) // max(1, len(laws))} cases, laws "
              f"{', '.join(laws)}. Success: no divergence and "
              + (", ".join(f"{b.column} {'<= ' + format(b.below, 'g') if b.below is not None else ''}"
                           f"{' >= ' + format(b.above, 'g') if b.above is not None else ''}" for b in campaign.success)
@@ -532,23 +573,29 @@ def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
     return out / "summary.md"
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m supercav_cosim.campaign", description=__doc__.split("\n\n")[0])
-    p.add_argument("campaign", nargs="?", metavar="CAMPAIGN.toml")
+def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.campaign") -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    p.add_argument("campaign", nargs="?", metavar="CAMPAIGN",
+                   help="a campaign file, or the name of a shipped campaign (--list)")
+    p.add_argument("--list", action="store_true", help="list the shipped scenarios and campaigns, and exit")
     p.add_argument("--out", metavar="DIR")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: the cores)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask distributed cluster")
     p.add_argument("--engine", choices=("cosim", "monolithic"), default="cosim")
     p.add_argument("--keep-trajectories", action="store_true")
     p.add_argument("--quiet", action="store_true")
-    p.add_argument("--summary", metavar="DIR", help="redraw DIR/summary.md and its plots")
+    p.add_argument("--summary", metavar="DIR", help="redraw DIR/summary.md and its plots from DIR/cases.csv (of "
+                   "CAMPAIGN, or of the campaign DIR/campaign.json names)")
     args = p.parse_args(argv)
+    if args.list:
+        print(catalog.listing())
+        return 0
     try:
         if args.summary:
-            print(summarise(args.summary))
+            print(summarise(args.summary, load_campaign(args.campaign) if args.campaign else None))
             return 0
         if not args.campaign or not args.out:
-            p.error("CAMPAIGN.toml and --out DIR are needed (or --summary DIR)")
+            p.error("CAMPAIGN and --out DIR are needed (or --summary DIR)")
         if args.workers is not None and args.workers < 1:
             raise CampaignError(args.campaign, "--workers", args.workers, "expected a number >= 1")
         campaign = load_campaign(args.campaign)

@@ -4,12 +4,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from .fmi.build import build_fmu, fmu_is_current, slave_model, source_hash
-from .project import BUILD_DIR, FMU_SRC
+from .project import BUILD_DIR, fmu_src_dir
 
 
 def slaves() -> list[Path]:
     """The slave modules in ``fmu_src/``, one per FMU."""
-    return sorted(FMU_SRC.glob("*.py"))
+    return sorted(fmu_src_dir().glob("*.py"))
 
 
 def fmu_paths(out: str | Path) -> dict[str, Path]:

@@ -42,8 +42,7 @@ def law_metrics(traj: Trajectory, scenario: Scenario, law: str) -> dict[str, Any
     """Final errors, max |error| over windows, IAE, peak deflections and recovery after the fault onset."""
     t = traj.time
     errors = tracking_errors(traj, scenario, law)
-    onsets = scenario.faults.event_times()
-    onset = onsets[0] if onsets else None
+    onset = scenario.fault_onset
     windows = list(scenario.metrics.windows)
     if onset is not None:
         windows += [(onset, scenario.stop), (onset + 1.0, scenario.stop), (onset + 3.0, scenario.stop)]
@@ -57,6 +56,7 @@ def law_metrics(traj: Trajectory, scenario: Scenario, law: str) -> dict[str, Any
         "peak_deflection": {c: float(np.max(np.abs(traj[c]))) for c in
                             ("controller.delta_f_cmd", "controller.delta_c_cmd", "faults.delta_f", "faults.delta_c")},
         "fault_onset": onset,
+        "fault_onsets": scenario.fault_onsets,  # scenario key of each fault -> its onset
         "recovery_time": None,
         "recovery_tolerance": dict(scenario.metrics.tolerance),
         "finite": bool(np.all(np.isfinite(traj.data))),

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ import numpy as np
 from .cosim.trajectory import Trajectory
 from .loop import simulate
 from .metrics import law_metrics, tracking_errors
-from .project import DOCS_DIR, SCENARIO_DIR
+from .project import DOCS_DIR
 from .scenario import Scenario, load_scenario
 
 PAPER_SCENARIOS = ("paper_step_nominal", "paper_step_faults", "paper_tracking_faults")
@@ -38,7 +39,7 @@ def run_paper(engine: str) -> dict[str, tuple[Scenario, dict[str, Trajectory]]]:
     """Each paper scenario with all its laws, through ``engine``."""
     out = {}
     for name in PAPER_SCENARIOS:
-        s = load_scenario(SCENARIO_DIR / f"{name}.toml")
+        s = load_scenario(name)
         out[name] = (s, {law: simulate(s, law, engine) for law in s.laws})
     return out
 
@@ -111,13 +112,22 @@ def _adaptive_figure(path: Path, tr: Trajectory) -> None:
     plt.close(fig)
 
 
+#: characters per line of a figure title (a 15-inch figure at 10 pt holds about 180)
+TITLE_WIDTH = 150
+
+
+def wrapped_title(text: str, width: int = TITLE_WIDTH) -> str:
+    """``text`` on lines of at most ``width`` characters, whitespace collapsed: a title is wrapped, never cut."""
+    return textwrap.fill(" ".join(text.split()), width=width, break_long_words=False, break_on_hyphens=False)
+
+
 def scenario_figure(path: Path, scenario: Scenario, runs: dict[str, Trajectory],
                     outcomes: dict[str, dict] | None = None) -> Path:
     """One figure of a run (``run --plot``): z, theta, w, q against their references, the commanded and applied
     deflections, rho_hat; every law overlaid; the fault onset and any divergence marked."""
     plt = _plt()
     fig, axes = plt.subplots(3, 3, figsize=(15, 9), sharex=True)
-    onset = scenario.faults.event_times()
+    onset = scenario.fault_onset
     panels = [(axes[0][0], "z"), (axes[0][1], "theta"), (axes[1][0], "w"), (axes[1][1], "q")]
     for law, tr in runs.items():
         for ax, sig in panels:
@@ -138,8 +148,8 @@ def scenario_figure(path: Path, scenario: Scenario, runs: dict[str, Trajectory],
             for ax in [a for row in axes for a in row][:-1]:
                 ax.axvline(outcomes[law]["diverged_at"], color="red", lw=0.8, ls="-.")
     for ax in [a for row in axes for a in row][:-1]:
-        if onset:
-            ax.axvline(onset[0], color="grey", lw=0.8, ls=":")
+        if onset is not None:
+            ax.axvline(onset, color="grey", lw=0.8, ls=":")
         ax.grid(alpha=0.3)
     axes[2][2].axis("off")
     axes[2][2].text(0.0, 0.5, "dashed: reference (states) or applied deflection\ndotted grey: fault onset\n"
@@ -148,7 +158,7 @@ def scenario_figure(path: Path, scenario: Scenario, runs: dict[str, Trajectory],
         ax.legend(fontsize=7)
     for ax in axes[-1][:2]:
         ax.set_xlabel("t [s]")
-    fig.suptitle(f"{scenario.name}: {scenario.description}"[:150], fontsize=10)
+    fig.suptitle(wrapped_title(f"{scenario.name}: {scenario.description}"), fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
@@ -171,7 +181,7 @@ def write_figures(out: Path, results) -> list[str]:
     fig("fig07_08_angle_nominal.png", _tracking_figure, "Figs 7-8: angle tracking, no faults", runs, "theta", both,
         None)
     s, runs = results["paper_step_faults"]
-    onset = s.faults.event_times()[0]
+    onset = s.fault_onset
     for figs, sig, what in (("09_10", "z", "position"), ("11_12", "theta", "angle"), ("13_14", "w", "velocity"),
                             ("15_16", "q", "angular velocity")):
         fig(f"fig{figs}_{sig}_faults.png", _tracking_figure, f"Figs {figs.replace('_', '-')}: {what} tracking with "
@@ -217,7 +227,7 @@ def claims(results) -> list[tuple[str, str, str, str]]:
                      f"final e_z = {_fmt(m['final_error']['z'], 'm')}",
                      "reproduced" if ok else "not reproduced"))
     s, runs = results["paper_step_faults"]
-    onset = s.faults.event_times()[0]
+    onset = s.fault_onset
     ftc, bs = (law_metrics(runs[l], s, l) for l in ("ftc", "backstepping"))
     ez_ftc = _max_after(runs["ftc"], s, "ftc", "z", onset + 3.0)
     ez_bs = _max_after(runs["backstepping"], s, "backstepping", "z", onset + 3.0)
@@ -304,8 +314,8 @@ def write_report(out: Path, results, figures: list[str], engine: str) -> Path:
     return path
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m supercav_cosim.report", description=__doc__.split("\n\n")[0])
+def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.report") -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default=str(DOCS_DIR), metavar="DIR", help="output folder (default: docs/)")
     p.add_argument("--engine", choices=("cosim", "monolithic"), default="cosim")
     args = p.parse_args(argv)

@@ -95,7 +95,7 @@ def write_results(out_dir: str | Path, scenario: Scenario, trajectories: Mapping
     target = out_dir / scenario.name
     tmp = Path(tempfile.mkdtemp(prefix=f".{scenario.name}.{os.getpid()}.", dir=out_dir))
     try:
-        metrics: dict[str, Any] = {"scenario": str(scenario.path), "description": scenario.description,
+        metrics: dict[str, Any] = {"scenario": scenario.source, "description": scenario.description,
                                    "step": scenario.step, "stop": scenario.stop, **(extra or {}), "laws": {}}
         for law, traj in trajectories.items():
             write_csv(tmp / f"{law}.csv", traj)

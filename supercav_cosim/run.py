@@ -1,8 +1,10 @@
 """Command line: run scenarios and write results.
 
-    python -m supercav_cosim.run SCENARIO.toml [SCENARIO.toml ...] --out DIR
+    python -m supercav_cosim.run SCENARIO [SCENARIO ...] --out DIR
         [--engine cosim|monolithic] [--coupling gauss-seidel|jacobi] [--set key=value ...] [--quiet]
+    python -m supercav_cosim.run --list
 
+A SCENARIO is a file or the name of a shipped scenario (``--list`` shows them, with the campaigns).
 Writes DIR/<scenario stem>/<law>.csv for each law and DIR/<scenario stem>/metrics.json.
 Exit status: 0 on success; 3 when a vehicle left the model's envelope in some run (everything is written, a
 line per such run on stderr, metrics.json says "outcome": "diverged"); 2 for a bad scenario or option (one line
@@ -18,7 +20,9 @@ from pathlib import Path
 
 from .cosim.system import CosimError
 from .fmi.build import BuildError
+from .catalog import listing
 from .loop import ENGINES, Diverged, simulate
+from .project import RESULTS_DIR
 from .results import write_results
 from .scenario import COUPLINGS, ScenarioError, load_scenario
 
@@ -26,14 +30,16 @@ from .scenario import COUPLINGS, ScenarioError, load_scenario
 EXIT_DIVERGED = 3
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m supercav_cosim.run", description=__doc__.split("\n\n")[0])
-    p.add_argument("scenarios", nargs="+", metavar="SCENARIO.toml", help="scenario file(s)")
-    p.add_argument("--out", default="results", metavar="DIR", help="results folder (default: results)")
+def _parser(prog: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    p.add_argument("scenarios", nargs="*", metavar="SCENARIO",
+                   help="scenario file(s), or the names of shipped scenarios (--list)")
+    p.add_argument("--list", action="store_true", help="list the shipped scenarios and campaigns, and exit")
+    p.add_argument("--out", default=str(RESULTS_DIR), metavar="DIR", help="results folder (default: ./results)")
     p.add_argument("--engine", choices=ENGINES, default="cosim",
                    help="cosim: the three FMUs driven by the fmpy master (default; builds the FMUs in build/ when "
                         "they are missing or older than their sources); monolithic: the in-process library loop")
-    p.add_argument("--fmu-dir", default=None, metavar="DIR", help="where the FMUs are (default: build/)")
+    p.add_argument("--fmu-dir", default=None, metavar="DIR", help="where the FMUs are (default: ./build)")
     p.add_argument("--coupling", choices=COUPLINGS, default=None,
                    help="co-simulation coupling order (default: the scenario's, else gauss-seidel)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -46,13 +52,13 @@ def _parser() -> argparse.ArgumentParser:
 
 def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupling: str | None = None,
                  overrides: list[str] | tuple[str, ...] = (), quiet: bool = True,
-                 fmu_dir: str | Path | None = None, plot: bool = False) -> Path:
+                 fmu_dir: str | Path | None = None, plot: bool = False, source: str | None = None) -> Path:
     """Load a scenario, simulate every one of its laws and write the results.
 
     Parameters
     ----------
     path : str or Path
-        The scenario file.
+        The scenario file, or a shipped scenario's name.
     out : str or Path
         The results folder: ``out/<scenario>/<law>.csv`` and ``metrics.json`` are written there, atomically.
     engine : {"cosim", "monolithic"}
@@ -67,6 +73,8 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
         Where the FMUs are (default ``build/``).
     plot : bool
         Also write ``<scenario>.png`` (report.scenario_figure) into the result folder.
+    source : str, optional
+        How metrics.json names the scenario (default: ``path`` as given, or the shipped name).
 
     Returns
     -------
@@ -81,7 +89,7 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
     CosimError, BuildError
         The co-simulation failed; nothing is written.
     """
-    scenario = load_scenario(path, overrides)
+    scenario = load_scenario(path, overrides, source)
     coupling = coupling or scenario.coupling
     trajectories, outcomes = {}, {}
     t0 = time.perf_counter()
@@ -103,8 +111,14 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
     return write_results(out, scenario, trajectories, extra, outcomes, also=figure if plot else None)
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.run") -> int:
+    parser = _parser(prog)
+    args = parser.parse_args(argv)
+    if args.list:
+        print(listing())
+        return 0
+    if not args.scenarios:
+        parser.error("give at least one SCENARIO (a file or a shipped name: --list)")
     diverged = 0
     try:
         for path in args.scenarios:

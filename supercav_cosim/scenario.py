@@ -1,4 +1,4 @@
-"""Scenario files: TOML in ``scenarios/``, validated into a :class:`Scenario`.
+"""Scenario files: TOML in ``scenarios/`` (or anywhere, by path), validated into a :class:`Scenario`.
 
 Layout (every table but ``[simulation]`` is optional; every key has the default of Table 1 / Section 4)::
 
@@ -14,7 +14,8 @@ Layout (every table but ``[simulation]`` is optional; every key has the default 
     [controller.<law>]  (law: ftc, backstepping, ftc_constrained) gains for that law only, over [controller]
     [reference]    kind ("setpoint" | "step" | "ramp" | "sine"), z theta w q time z_final rate
                    amplitude omega phase
-    [faults.fin], [faults.cavitator]  u_max, and sub-tables rate_limit, effectiveness, bias, stuck
+    [faults.fin], [faults.cavitator]  u_max, and sub-tables rate_limit, effectiveness, bias, stuck, each
+                   with enabled, onset, end (rate_limit's enabled defaults to true, the others' to false)
     [metrics]      windows = [[t0, t1], ...], tolerance = {z = .., theta = .., w = .., q = ..}
     [fmus]         plant, controller, faults: paths of FMUs to use instead of the built ones
 
@@ -35,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
+from . import catalog
 from .model.blocks import ControllerBlock, ControllerConfig, FaultBlock, FaultConfig, PlantBlock, PlantConfig
 from .model.parameters import ACTUATORS, LAWS, REFERENCE_KINDS
 from .model.specs import ParameterError, ParameterSpec
@@ -68,9 +70,14 @@ class MetricsConfig:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A validated scenario.  ``*_values`` are complete FMU parameter sets (enumerations as integers)."""
+    """A validated scenario.  ``*_values`` are complete FMU parameter sets (enumerations as integers).
+
+    ``path`` is the file that was read; ``source`` is how the scenario was named, which results record: the
+    path as given (relative to where the command ran) or the shipped name.
+    """
 
     path: Path
+    source: str
     name: str
     description: str
     start: float
@@ -109,6 +116,18 @@ class Scenario:
         return {"plant": dict(self.plant_values),
                 "controller": self.controller_parameters(law),
                 "faults": dict(self.fault_values)}
+
+    @property
+    def fault_onsets(self) -> dict[str, float]:
+        """Scenario key of every enabled fault (``faults.fin.effectiveness``) -> its onset
+        (:meth:`~.model.blocks.FaultConfig.fault_onsets`)."""
+        return {f"faults.{name}": t for name, t in self.faults.fault_onsets(self.start).items()}
+
+    @property
+    def fault_onset(self) -> float | None:
+        """When the first fault begins (the earliest of :attr:`fault_onsets`): what the metrics' recovery
+        times count from and the figures mark; None without faults."""
+        return min(self.fault_onsets.values(), default=None)
 
     def event_times(self) -> list[float]:
         """Fault onset/end times and the reference's switching time: the grid hits each exactly."""
@@ -179,16 +198,19 @@ def _set_override(raw: dict, assignment: str, source: str) -> None:
     node[parts[-1]] = value
 
 
-def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (), source: str | None = None) -> Scenario:
     """Read and validate a scenario file.
 
     Parameters
     ----------
     path : str or Path
-        The TOML file (layout: the module docstring).
+        The TOML file (layout: the module docstring), or the name of a shipped scenario
+        (:func:`~.catalog.find`: a file that exists wins).
     overrides : sequence of str
         ``key.path=value`` assignments applied to the file's contents before validation (``run --set``); the
         value is a TOML literal or a bare string.
+    source : str, optional
+        How the scenario is recorded in results (default: ``path`` as given, or the shipped name).
 
     Returns
     -------
@@ -201,12 +223,15 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
     ScenarioError
         The first problem found, as the one line ``FILE: KEY = VALUE: reason``.
     """
-    path = Path(path)
-    source = str(path)
+    found = catalog.find(path, "scenario")
+    if found is None:
+        raise ScenarioError(str(path), "", None, catalog.not_found("scenario"))
+    path, label = found
+    label = source = source if source is not None else label
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ScenarioError(source, "", None, "no such file") from None
+    except OSError as e:
+        raise ScenarioError(source, "", None, f"cannot be read: {e.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ScenarioError(source, "", None, f"not valid TOML: {e}") from None
     for o in overrides:
@@ -289,7 +314,7 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
             raise ScenarioError(source, f"fmus.{k}", v, f"no such FMU ({p})")
         fmus[k] = p
 
-    scenario = Scenario(path=path, name=path.stem, description=description, start=start, stop=stop, step=step,
+    scenario = Scenario(path=path, source=label, name=path.stem, description=description, start=start, stop=stop, step=step,
                         laws=tuple(laws), coupling=coupling, plant_values=plant_values,
                         controller_values=controller_values, fault_values=fault_values, metrics=metrics, fmus=fmus,
                         law_values=law_values)

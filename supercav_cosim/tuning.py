@@ -33,10 +33,10 @@ import numpy as np
 
 from .loop import Diverged, simulate
 from .metrics import tracking_errors, window_max
-from .project import ROOT
 from .scenario import load_scenario
 
-DEFAULT_SCENARIO = ROOT / "scenarios" / "limits_step_faults.toml"
+#: the shipped scenario the gains are tuned on (a name or a path, as load_scenario takes)
+DEFAULT_SCENARIO = "limits_step_faults"
 #: where the gains are drawn from, log-uniformly: name -> (low, high)
 SEARCH_SPACE: dict[str, tuple[float, float]] = {
     "kappa1_1": (2.0, 16.0), "kappa1_2": (2.0, 32.0),
@@ -139,9 +139,10 @@ def search(scenario_path: str | Path = DEFAULT_SCENARIO, law: str = "ftc_constra
     return results
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m supercav_cosim.tuning", description=__doc__.split("\n\n")[0])
-    p.add_argument("--scenario", default=str(DEFAULT_SCENARIO))
+def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.tuning") -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenario", default=DEFAULT_SCENARIO, metavar="SCENARIO",
+                   help=f"a scenario file or a shipped scenario's name (default: {DEFAULT_SCENARIO})")
     p.add_argument("--law", default="ftc_constrained", choices=("ftc", "backstepping", "ftc_constrained"))
     p.add_argument("--candidates", type=int, default=96, help="random candidates (default 96)")
     p.add_argument("--refine", type=int, default=32, help="candidates drawn around the best (default 32)")

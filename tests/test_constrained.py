@@ -16,14 +16,14 @@ from supercav_cosim.model.control import (ActuatorLimits, ControlGains, FilterMe
 from supercav_cosim.model.nominal import NominalModel
 from supercav_cosim.model.reference import ReferenceConfig, reference_sample
 from supercav_cosim.model.vehicle import VehicleParams
-from supercav_cosim.project import SCENARIO_DIR
+from supercav_cosim.project import scenario_dir
 from supercav_cosim.scenario import ScenarioError, load_scenario
 from supercav_cosim.tuning import SEARCH_SPACE, case_error, draw, robustness
 
 MODEL = NominalModel(VehicleParams(), "paper")
 GAINS = ControlGains(kappa1=(2.0, 3.0), kappa2=(4.0, 6.0), boundary_layer=0.02)
 LIMITS = ActuatorLimits(u_max=(math.radians(25), math.radians(15)), rate=(math.radians(200), math.radians(200)))
-LIMITS_SCENARIO = SCENARIO_DIR / "limits_step_faults.toml"
+LIMITS_SCENARIO = scenario_dir() / "limits_step_faults.toml"
 
 angles = st.floats(-3.0, 3.0)
 bounds = st.floats(1e-3, 2.0)
@@ -118,7 +118,7 @@ def test_compensator_is_zero_while_the_filter_removes_nothing_and_integrates_exa
 def test_without_limits_the_constrained_law_is_the_ftc():
     """No limits, omega_f = inf: the filter passes the law's command and chi stays 0, so ftc_constrained is
     (31)-(32) exactly: the same numbers as the ftc run, column by column."""
-    s = load_scenario(SCENARIO_DIR / "paper_step_faults.toml",
+    s = load_scenario(scenario_dir() / "paper_step_faults.toml",
                       ['simulation.laws=["ftc", "ftc_constrained"]', "simulation.stop=6.0"])
     a, b = simulate(s, "ftc", "monolithic"), simulate(s, "ftc_constrained", "monolithic")
     assert np.array_equal(a.data, b.data)
@@ -223,8 +223,8 @@ def test_without_actuator_limits_no_worse_than_twice_the_paper_ftc_after_the_fau
     tuned = load_scenario(LIMITS_SCENARIO)
     sets = [f"controller.ftc_constrained.{k}={v!r}" for k, v in tuned.law_values["ftc_constrained"].items()]
     sets += [f"controller.{k}={v!r}" for k, v in tuned.controller_values.items() if k.startswith("limits.")]
-    path = SCENARIO_DIR / f"{name}.toml"
-    onset = load_scenario(path).faults.event_times()[0]
+    path = scenario_dir() / f"{name}.toml"
+    onset = load_scenario(path).fault_onset
     s = load_scenario(path, sets)
     assert s.faults.fin.u_max == math.inf and s.controller("ftc_constrained").limits.u_max[0] == math.radians(25)
     ftc = case_error(path, "ftc", [], onset)

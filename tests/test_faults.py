@@ -108,3 +108,34 @@ def test_bad_fault_parameter_is_rejected(name, value):
     with pytest.raises(ParameterError) as e:
         FaultBlock.configure({name: value})
     assert e.value.name == name
+
+
+def test_the_fault_onset_is_the_first_fault_not_the_actuator_s_own_limits():
+    # a saturation and a rate limit from the start are the actuator's properties: the onset is the bias's, 5 s
+    # (the rate limit's window starts at 0 by default, which was once taken for the onset)
+    cfg = FaultBlock.configure({"fin.u_max": 0.4, "fin.rate_limit.rate": 3.0, "cavitator.rate_limit.rate": 3.0,
+                                "fin.bias.enabled": True, "fin.bias.onset": 5.0,
+                                "cavitator.effectiveness.enabled": True, "cavitator.effectiveness.onset": 7.0})
+    assert cfg.fault_onsets(0.0) == {"fin.bias": 5.0, "cavitator.effectiveness": 7.0}
+    assert cfg.fault_onset(0.0) == 5.0
+    assert FaultBlock.configure({"fin.u_max": 0.4, "fin.rate_limit.rate": 3.0}).fault_onset(0.0) is None
+
+
+def test_a_rate_limit_that_begins_later_is_a_fault():
+    cfg = FaultBlock.configure({"fin.rate_limit.rate": 3.0, "fin.rate_limit.onset": 3.0,
+                                "cavitator.stuck.enabled": True, "cavitator.stuck.onset": 4.0})
+    assert cfg.fault_onsets(0.0) == {"fin.rate_limit": 3.0, "cavitator.stuck": 4.0}
+    # ... but not when the run itself starts there
+    assert cfg.fault_onsets(3.0) == {"cavitator.stuck": 4.0}
+
+
+def test_a_disabled_rate_limit_limits_nothing_and_is_no_event():
+    defaults = {s.name[len("fin."):]: s.default for s in FaultBlock.PARAMETERS if s.name.startswith("fin.")}
+    on = ActuatorFaults.from_values("fin", {**defaults, "rate_limit.rate": 0.1})
+    off = ActuatorFaults.from_values("fin", {**defaults, "rate_limit.rate": 0.1, "rate_limit.enabled": False})
+    # 0.1 rad/s over 0.5 s: at most 0.05 rad a sample when enabled (the default); the command as it is when not
+    assert run(on, [0.0, 1.0], [0.0, 0.5]) == pytest.approx([0.0, 0.05])
+    assert run(off, [0.0, 1.0], [0.0, 0.5]) == [0.0, 1.0]
+    assert FaultBlock.configure({"fin.rate_limit.rate": 0.1, "fin.rate_limit.onset": 2.0}).event_times() == [2.0]
+    assert FaultBlock.configure({"fin.rate_limit.rate": 0.1, "fin.rate_limit.onset": 2.0,
+                                 "fin.rate_limit.enabled": False}).event_times() == []

@@ -224,8 +224,8 @@ def test_runtime_system_keeps_the_recorded_interpreter(tmp_path):
 
 @pytest.mark.skipif(shutil.which("objdump") is None, reason="objdump (binutils) is not installed")
 def test_the_documented_glibc_is_what_the_bundled_binaries_need(fmus, tmp_path):
-    """README: "glibc >= 2.35" and GCC 12's C++ runtime.  Every binary in an FMU asks for no newer symbol
-    version (a build on a newer machine would, and this test then says the README must change)."""
+    """docs/FMUS.md: "glibc >= 2.35" and GCC 12's C++ runtime.  Every binary in an FMU asks for no newer symbol
+    version (a build on a newer machine would, and this test then says docs/FMUS.md must change)."""
     import re
     extract(str(fmus["SupercavitatingVehicle"]), str(tmp_path))
     newest = {"GLIBC": (0,), "GLIBCXX": (0,)}

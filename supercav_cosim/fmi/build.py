@@ -25,6 +25,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+import uuid
 import zipfile
 from pathlib import Path
 from typing import Iterable
@@ -57,8 +58,10 @@ def vendored_files() -> list[tuple[Path, str]]:
 
 def source_hash(slaves: Iterable[Path], runtime: str = "bundled") -> str:
     """Hash of everything that goes into the FMUs of ``slaves``: the vendored code, the slaves, the build, the
-    runtime choice and the interpreter."""
-    h = hashlib.sha256(f"{runtime} {sys.version} {sys.executable}".encode())
+    runtime choice and the interpreter (its installation, so a virtual environment of it builds the same FMUs),
+    never where the files are."""
+    import pythonfmu
+    h = hashlib.sha256(f"{runtime} {sys.version} {sys.base_prefix} pythonfmu {pythonfmu.__version__}".encode())
     for p in [src for src, _ in vendored_files()] + sorted(Path(s) for s in slaves) + BUILD_FILES:
         h.update(p.name.encode())
         h.update(p.read_bytes())
@@ -68,6 +71,12 @@ def source_hash(slaves: Iterable[Path], runtime: str = "bundled") -> str:
 def vendored_package(model: str, digest: str) -> str:
     """Name of the vendored package inside the FMU ``model``."""
     return f"_supercav_{model}_{digest}"
+
+
+def fmu_guid(model: str, digest: str) -> str:
+    """The GUID of the FMU ``model`` built from the sources whose hash is ``digest``: the same sources give the
+    same GUID (a rebuild is the same FMU), any change gives another."""
+    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"supercav-cosim:{model}:{digest}"))
 
 
 def slave_model(slave: Path) -> str:
@@ -217,7 +226,8 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, run
         partial = out / f".{model}.{os.getpid()}.fmu.tmp"  # several processes may build the same FMUs
         tool = f"supercav-cosim {__version__} (PythonFMU 0.7.0)"
         try:
-            _write_fmu(raw, partial, model, block, tool, runtime, runtime_files, shim, export_lib)
+            _write_fmu(raw, partial, model, block, tool, runtime, runtime_files, shim, export_lib,
+                       fmu_guid(model, digest))
         except BaseException:
             partial.unlink(missing_ok=True)
             raise
@@ -226,7 +236,7 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, run
 
 
 def _write_fmu(raw: Path, partial: Path, model: str, block: type, tool: str, runtime: str,
-               runtime_files: dict[str, bytes], shim: Path, export_lib: Path) -> None:
+               runtime_files: dict[str, bytes], shim: Path, export_lib: Path, guid: str) -> None:
     """pythonfmu's FMU ``raw`` completed: modelDescription, the shim's table, binaries, the runtime."""
     with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
@@ -235,7 +245,8 @@ def _write_fmu(raw: Path, partial: Path, model: str, block: type, tool: str, run
                 continue  # binaries replaced below: shim + export library, linux64 only
             data = zin.read(name)
             if name == "modelDescription.xml":
-                data = complete_model_description(data, block, tool, needs_execution_tool=runtime == "system")
+                data = complete_model_description(data, block, tool, needs_execution_tool=runtime == "system",
+                                                  guid=guid)
                 zout.writestr("resources/variables.tsv", variable_table(data, block))
             zout.writestr(name, data)
         zout.write(shim, f"binaries/linux64/{model}.so")

@@ -31,7 +31,7 @@ def _fmt(x: float) -> str:
 
 
 def complete_model_description(xml: bytes, block: type[Block], generation_tool: str,
-                               needs_execution_tool: bool = False) -> bytes:
+                               needs_execution_tool: bool = False, guid: str | None = None) -> bytes:
     """pythonfmu's modelDescription.xml with units, bounds, initial, dependencies, InitialUnknowns and the
     capabilities added, from the declarations of ``block``.
 
@@ -45,6 +45,8 @@ def complete_model_description(xml: bytes, block: type[Block], generation_tool: 
         The ``generationTool`` attribute.
     needs_execution_tool : bool
         True when the FMU runs on an interpreter the target must have (``--runtime system``).
+    guid : str, optional
+        The FMU's GUID, in place of pythonfmu's (a random one per build).
 
     Returns
     -------
@@ -53,6 +55,8 @@ def complete_model_description(xml: bytes, block: type[Block], generation_tool: 
     """
     root = ET.fromstring(xml)
     root.set("generationTool", generation_tool)
+    if guid is not None:
+        root.set("guid", guid)
     root.set("copyright", "supercav-cosim contributors")
     cs = root.find("CoSimulation")
     for k, v in {"needsExecutionTool": "true" if needs_execution_tool else "false", "canHandleVariableCommunicationStepSize": "true",

@@ -330,6 +330,16 @@ class FaultConfig:
                     times += [w.onset] + ([w.end] if w.end < math.inf else [])
         return sorted(set(times))
 
+    def fault_onsets(self, start: float) -> dict[str, float]:
+        """``actuator.fault`` -> onset of every fault of either actuator
+        (:meth:`~.faults.ActuatorFaults.fault_onsets`)."""
+        return {f"{a}.{name}": t for a, f in zip(ACTUATORS, (self.fin, self.cavitator))
+                for name, t in f.fault_onsets(start).items()}
+
+    def fault_onset(self, start: float) -> float | None:
+        """The earliest onset of a fault (:meth:`fault_onsets`), or None when there is none."""
+        return min(self.fault_onsets(start).values(), default=None)
+
     def output(self, u: tuple, t: float, states: tuple[ActuatorState, ActuatorState]):
         """((fin sample, cavitator sample), new states) for u = (delta_f_cmd, delta_c_cmd) sampled at t."""
         fin, sf = actuator_output(u[0], t, self.fin, states[0])

@@ -50,9 +50,9 @@ class Oscillation:
     phase: float = default_field(OSCILLATION_SPECS, "phase")
 
 
-def _window(v: Mapping[str, Any], name: str, enabled: bool | None = None, prefix: str = "") -> Window:
+def _window(v: Mapping[str, Any], name: str, prefix: str = "") -> Window:
     """The window ``name`` (rate_limit, effectiveness, bias, stuck) from flat values of one actuator."""
-    w = Window(v[f"{name}.enabled"] if enabled is None else enabled, v[f"{name}.onset"], v[f"{name}.end"])
+    w = Window(v[f"{name}.enabled"], v[f"{name}.onset"], v[f"{name}.end"])
     if w.end <= w.onset:
         raise ParameterError(f"{prefix}{name}.end", w.end, f"must be > {name}.onset = {w.onset:g}")
     return w
@@ -72,7 +72,7 @@ class ActuatorFaults:
 
     u_max: float = default_field(ACTUATOR_SPECS, "u_max")
     rate: float = default_field(ACTUATOR_SPECS, "rate_limit.rate")
-    rate_window: Window = field(default_factory=lambda: _window(_DEFAULTS, "rate_limit", True))
+    rate_window: Window = field(default_factory=lambda: _window(_DEFAULTS, "rate_limit"))
     effectiveness_window: Window = field(default_factory=lambda: _window(_DEFAULTS, "effectiveness"))
     effectiveness: Oscillation = field(default_factory=lambda: _oscillation(_DEFAULTS, "effectiveness"))
     bias_window: Window = field(default_factory=lambda: _window(_DEFAULTS, "bias"))
@@ -86,15 +86,30 @@ class ActuatorFaults:
         """From checked flat values of one actuator (names as in :data:`~.parameters.ACTUATOR_SPECS`); errors name
         the parameter with ``prefix`` (the actuator) in front."""
         p = f"{prefix}." if prefix else ""
-        return cls(u_max=v["u_max"], rate=v["rate_limit.rate"], rate_window=_window(v, "rate_limit", True, p),
+        return cls(u_max=v["u_max"], rate=v["rate_limit.rate"], rate_window=_window(v, "rate_limit", p),
                    effectiveness_window=_window(v, "effectiveness", prefix=p), effectiveness=_oscillation(v, "effectiveness"),
                    bias_window=_window(v, "bias", prefix=p), bias=_oscillation(v, "bias"),
                    stuck_window=_window(v, "stuck", prefix=p), stuck_hold=v["stuck.hold"], stuck_angle=v["stuck.angle"])
 
     def windows(self) -> list[Window]:
         """The windows whose onset and end change the block's behaviour (the rate limit only when it limits)."""
-        return [self.effectiveness_window, self.bias_window, self.stuck_window] + (
-            [self.rate_window] if self.rate < math.inf else [])
+        return self.fault_windows() + ([self.rate_window] if self.rate < math.inf else [])
+
+    def fault_windows(self) -> list[Window]:
+        """The windows of the faults proper: effectiveness, bias, stuck."""
+        return [self.effectiveness_window, self.bias_window, self.stuck_window]
+
+    def fault_onsets(self, start: float) -> dict[str, float]:
+        """Fault name -> onset of every enabled fault that changes what this actuator does: loss of
+        effectiveness, bias, stuck, and a rate limit that begins after ``start`` (a degradation: the actuator
+        slows down).  A saturation, or a rate limit present from the start, is a property of the actuator, not
+        a fault."""
+        onsets = {name: w.onset for name, w in zip(("effectiveness", "bias", "stuck"), self.fault_windows())
+                  if w.enabled}
+        rate = self.rate_window
+        if self.rate < math.inf and rate.enabled and rate.onset > start + TIME_TOLERANCE:
+            onsets["rate_limit"] = rate.onset
+        return onsets
 
 
 class ActuatorSample(NamedTuple):
@@ -139,7 +154,7 @@ def actuator_output(u: float, t: float, f: ActuatorFaults,
     """tau = g(t) position + d(t) for the command u sampled at t (Eq 18), and the new actuator state."""
     pos = saturation(u, f.u_max)
     prev, t_prev, stuck_value = state
-    if prev is not None and f.rate < math.inf and f.rate_window.active(t):
+    if prev is not None and f.rate < math.inf and f.rate_window.active(t):  # active() includes enabled
         max_move = f.rate * (t - t_prev)
         pos = prev + max(-max_move, min(max_move, pos - prev))
     if f.stuck_window.active(t):

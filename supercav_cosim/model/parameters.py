@@ -155,6 +155,9 @@ ACTUATOR_SPECS: list[ParameterSpec] = (
     [ParameterSpec("u_max", float, math.inf, "Saturation limit |delta| <= u_max (Eq 18; inf = none)", "rad",
                    min=0.0, min_exclusive=True, allow_inf=True)]
     + prefixed("rate_limit", [
+        # enabled by default, unlike the faults: a scenario that gives a rate means it (a rate of inf limits nothing)
+        ParameterSpec("enabled", bool, True, "Enable the rate limit (a rate of inf limits nothing); from the "
+                      "start it is a property of the actuator, with a later onset a fault (a slower actuator)"),
         ParameterSpec("rate", float, math.inf, "Maximum deflection rate (inf = none)", "rad/s",
                       min=0.0, min_exclusive=True, allow_inf=True),
         ParameterSpec("onset", float, 0.0, "Onset time of the rate limit", "s"),
