@@ -233,7 +233,6 @@ def test_a_grid_case_reports_each_fault_s_onset():
     """A limits_fault_grid case moves the fin's loss of effectiveness to 10 s; the scenario's other faults (the
     fin's bias, both of the cavitator's) still start at 5 s, so the first fault is at 5 s."""
     from supercav_cosim.campaign import cases, load_campaign, overrides
-    from supercav_cosim.metrics import law_metrics
     from supercav_cosim.scenario import load_scenario
     campaign = load_campaign("limits_fault_grid")
     values = next(v for v in cases(campaign) if v["faults.fin.effectiveness.onset"] == 10.0)
