@@ -9,8 +9,9 @@ Jacobi; DNV libcosim (libcosimpy) and Ecos (ecospy) on build/SupercavLoop.ssp; F
 same file.  Each is timed as the best of N runs (the machine has two cores and other work on it; the best run
 is the least disturbed one) and printed per step and as a ratio to the monolithic engine.  For the project's
 master the stepping loop alone is also given (without unzipping, loading and initialising the FMUs), which is
-what the ratio targets are about.  Targets (issue 9): Gauss-Seidel stepping <= 2.0 x monolithic; libcosim and
-Ecos <= 4.0 x; an fmi2GetReal of all outputs or fmi2SetReal of all inputs <= 0.2 us in a C host.
+what the ratio targets are about.  Targets: Gauss-Seidel stepping <= 2.0 x monolithic; libcosim and Ecos
+<= 4.0 x; an fmi2GetReal of all outputs or fmi2SetReal of all inputs <= 0.2 us in a C host; the sensor block,
+every sensor fault off, <= 15 % of the Gauss-Seidel stepping (the same run without it, ``LOOP.without``).
 
 The last table splits the Gauss-Seidel step into its parts, measured in this run: each FMU's doStep (the
 model's Python plus the call into it), the C-side set/get calls, and the master's own Python work.
@@ -32,6 +33,7 @@ from supercav_cosim.cosim import master  # noqa: E402
 from supercav_cosim.fmus import build_fmus, fmus_are_current  # noqa: E402
 from supercav_cosim.model.parameters import LAWS  # noqa: E402
 from supercav_cosim.loop import simulate  # noqa: E402
+from supercav_cosim.loop_description import LOOP  # noqa: E402
 from supercav_cosim.scenario import load_scenario  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "paper_step_faults.toml"
@@ -157,19 +159,27 @@ def main():
     steps = round((s.stop - s.start) / s.step)
 
     t_mono, mono = best_of(args.repeat, lambda: simulate(s, args.law, "monolithic"))
-    rows = [("monolithic (blocks in-process)", t_mono, None)]
-    for coupling in ("gauss-seidel", "jacobi"):
+    without = LOOP.without("sensors")
+    t_mono3, _ = best_of(args.repeat, lambda: simulate(s, args.law, "monolithic", loop=without))
+    rows = [("monolithic (blocks in-process)", t_mono, None),
+            ("  the same without the sensor block", t_mono3, None)]
+    loop_s = {}
+    for coupling, loop, name in (("gauss-seidel", LOOP, "gauss-seidel"),
+                                 ("gauss-seidel", without, "  gauss-seidel without the sensor block"),
+                                 ("jacobi", LOOP, "jacobi")):
         loops = []
 
         def cosim():
             stats = {}
-            out = simulate(s, args.law, "cosim", coupling=coupling, fmu_dir=fmu_dir, stats=stats)
+            out = simulate(s, args.law, "cosim", coupling=coupling, fmu_dir=fmu_dir, stats=stats, loop=loop)
             loops.append(stats["loop_s"])
             return out
         t, out = best_of(args.repeat, cosim)
-        if coupling == "gauss-seidel":
+        if loop is LOOP and coupling == "gauss-seidel":
             identical = bool((out.data == mono.data).all())
-        rows.append((f"project master, {coupling}", t, min(loops)))
+        loop_s[name] = min(loops)
+        rows.append((f"project master, {name.strip()}" if loop is LOOP else name, t, min(loops)))
+    sensor_cost = loop_s["gauss-seidel"] / loop_s["  gauss-seidel without the sensor block"] - 1
     if not args.skip_external:
         rows.append(("libcosim on SupercavLoop.ssp", min(run_libcosim(ssp, args.stop) for _ in range(args.repeat)),
                      None))
@@ -193,10 +203,14 @@ def main():
         md.append(f"| {name.strip()} | {t:.3f} | {1e6 * t / steps:.1f} | {t / t_mono:.2f} | "
                   + (f"{1e6 * loop / steps:.1f} | {loop / t_mono:.2f} |" if loop else " | |"))
     print(f"Gauss-Seidel results identical to the monolithic engine: {identical}")
+    print(f"the sensor block (every sensor fault off) adds {100 * sensor_cost:.1f} % to the Gauss-Seidel stepping "
+          f"(target <= 15 %) and {100 * (t_mono / t_mono3 - 1):.1f} % to the monolithic engine")
     print("targets: Gauss-Seidel stepping <= 2.0 x; libcosim, Ecos <= 4.0 x (libcosim, Ecos and FMPy are timed for "
           "stepping only; the project's wall time includes loading the FMUs)")
     md.append(f"\nGauss-Seidel results identical to the monolithic engine: {identical}. Targets: Gauss-Seidel "
-              "stepping <= 2.0 x; libcosim, Ecos <= 4.0 x.\n")
+              "stepping <= 2.0 x; libcosim, Ecos <= 4.0 x. The sensor block, every sensor fault off, adds "
+              f"{100 * sensor_cost:.1f} % to the Gauss-Seidel stepping (target <= 15 %) and "
+              f"{100 * (t_mono / t_mono3 - 1):.1f} % to the monolithic engine.\n")
 
     print("\nFMI calls in a C host (us per call; set = all inputs, get = all outputs; target <= 0.2 us)")
     md += ["## FMI calls in a C host\n\n`benchmarks/fmi_calls.c`, microseconds per call (set = all inputs, "
@@ -209,9 +223,9 @@ def main():
 
     per_step, loop_us = gauss_seidel_breakdown(s, args.law, fmu_dir, steps)
     print(f"\nWhere a Gauss-Seidel step goes (us per step, each call timed: the loop took {loop_us:.1f} us a step "
-          f"so, against {1e6 * rows[1][2] / steps:.1f} untimed)")
+          f"so, against {1e6 * loop_s['gauss-seidel'] / steps:.1f} untimed)")
     md += [f"\n## Where a Gauss-Seidel step goes\n\nMicroseconds per step, each call timed (which adds about "
-           f"1 us a call: the loop took {loop_us:.1f} us a step so, against {1e6 * rows[1][2] / steps:.1f} "
+           f"1 us a call: the loop took {loop_us:.1f} us a step so, against {1e6 * loop_s['gauss-seidel'] / steps:.1f} "
            "untimed).\n", "| instance | call | us per step |", "|---|---|---|"]
     for (inst, kind), us in sorted(per_step.items()):
         print(f"  {inst:10s} {kind:16s} {us:6.2f}")

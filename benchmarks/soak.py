@@ -1,4 +1,4 @@
-"""Soak: paper_tracking_faults for 600 s (600,000 steps) through the three FMUs (project master, Gauss-Seidel).
+"""Soak: paper_tracking_faults for 600 s (600,000 steps) through the FMUs (project master, Gauss-Seidel).
 
     python benchmarks/soak.py [--stop S]
 

@@ -7,7 +7,7 @@ Layers, each depending only on those below it (docs/MODEL.md cites the paper and
   the command-line entry points ``build``, ``run``, ``report``;
 * ``cosim/``: a generic FMI co-simulation master, its time grid and SSP/OSP files; knows no vehicle;
 * ``fmi/``: a block made into an FMU (slave base, modelDescription, build, native shim); knows no vehicle;
-* ``model/``: the equations and the three blocks, standard library only; what each FMU carries.
+* ``model/``: the equations and the loop's blocks, standard library only; what each FMU carries.
 
 This file is vendored into the FMUs, so it imports nothing.
 """

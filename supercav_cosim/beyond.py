@@ -1,4 +1,5 @@
-"""docs/BEYOND.md: the three laws under actuator limits, with the figures, the tuning and the robustness results.
+"""docs/BEYOND.md: the three laws under actuator limits, with the figures, the tuning and the robustness results, and
+what sensor faults do to each law.
 
     python -m supercav_cosim.beyond [--out DIR] [--campaign DIR]
 
@@ -7,7 +8,8 @@ Runs (monolithic engine; the co-simulation gives the same numbers, tests/test_co
 ``ftc_constrained`` and of the retuned FTC (each gain -50 % and +50 %), and the paper's scenarios without
 actuator limits; reads the limits fault-grid campaign's ``cases.csv`` (``--campaign``, default
 ``docs/campaigns/limits_fault_grid``, made by ``python -m supercav_cosim.campaign
-scenarios/campaigns/limits_fault_grid.toml --out docs/campaigns/limits_fault_grid --engine monolithic``) and
+scenarios/campaigns/limits_fault_grid.toml --out docs/campaigns/limits_fault_grid --engine monolithic``; the
+sensor-fault campaign's beside it, ``sensor_grid``), runs ``sensor_faults`` and its two sensor faults alone, and
 the tuning's candidates (``docs/beyond/tuning_ftc_constrained.csv``, made by ``python -m
 supercav_cosim.tuning --out ...``).  Writes ``BEYOND.md`` and its figures under ``--out`` (default ``docs/``).
 """
@@ -30,6 +32,7 @@ from .scenario import load_scenario
 from .tuning import ROBUSTNESS_GAINS, SCENARIO_BOUND, TUNING_CASES, case_error, robustness
 
 LIMITS_SCENARIO = "limits_step_faults"
+SENSOR_SCENARIO = "sensor_faults"
 LAWS = ("ftc", "backstepping", "ftc_constrained")
 LAW_NAME = {"ftc": "paper FTC, retuned", "backstepping": "backstepping (25)", "ftc_constrained": "ftc_constrained"}
 #: the hand-retuned paper FTC's neighbours that lose the vehicle (the issue's cliffs)
@@ -143,6 +146,105 @@ def other_scenario_rows(name: str = "mismatch_stuck_fin") -> list[str]:
     return [f"| {LAW_NAME[law]} | {_fmt(case_error(name, law, [], 8.0))} |" for law in s.laws]
 
 
+def sensor_rows() -> tuple[list[str], dict]:
+    """The three laws on sensor_faults, and with each of its two sensor faults alone: a table row each (outcome,
+    the true and the measured depth at the end, max |z - z_d| of the true and of the measured depth over
+    12-20 s, rho_hat_1 at the end), and those numbers by (faults, law)."""
+    rows, found = [], {}
+    for label, sets in (("both", []), ("depth bias alone", ["sensors.theta.noise.enabled=false"]),
+                        ("pitch noise alone", ["sensors.z.bias.enabled=false"])):
+        s = load_scenario(SENSOR_SCENARIO, sets)
+        for law in LAWS:
+            tr, div = _run(s, law)
+            t, z_d = tr.time, tr["controller.z_d"]
+            true_err = window_max(t, tr["plant.z"] - z_d, 12.0, s.stop)
+            meas_err = window_max(t, tr["sensors.z_meas"] - z_d, 12.0, s.stop)
+            outcome = "ok" if div is None else f"left the envelope at {div:.2f} s"
+            end = (f"{tr['plant.z'][-1]:.4f} | {tr['sensors.z_meas'][-2]:.4f} | {true_err:.4f} | {meas_err:.4f}"
+                   if div is None else " | | |")
+            rows.append(f"| {label} | {LAW_NAME[law]} | {outcome} | {end} | {tr['controller.rho_hat_1'][-1]:.3g} |")
+            found[label, law] = {"true": true_err, "measured": meas_err, "diverged": div,
+                                 "rho_hat_1": float(tr["controller.rho_hat_1"][-1])}
+    return rows, found
+
+
+def sensor_findings(found: dict) -> list[str]:
+    """What the sensor_faults runs show, with their numbers."""
+    bias = {law: found["depth bias alone", law] for law in LAWS}
+    noise = {law: found["pitch noise alone", law] for law in LAWS}
+    rho0 = load_scenario(SENSOR_SCENARIO).controller("ftc").gains.rho_hat0[0]
+
+    def err(r):
+        return "leaves the envelope" if r["diverged"] is not None else f"{r['true']:.3g} m"
+    return [
+        "With the depth bias alone, each law drives the measured depth to the reference (max |measured z - z_d| "
+        "over 12-20 s: " + ", ".join(f"{bias[l]['measured']:.2g} m" for l in LAWS) + ") and so the true depth to "
+        "0.1 m from it (" + ", ".join(f"{bias[l]['true']:.3g} m" for l in LAWS) + f", for {', '.join(LAWS)}). None "
+        "of them can tell a biased depth sensor from a true offset, and no law that sees only the biased "
+        "measurement can: the bias is not observable from the depth alone. Telling them apart needs another "
+        "measurement of depth or a model of the sensor, which is fault detection, not the paper's fault "
+        "tolerance.",
+        "",
+        f"With the pitch noise alone (0.05 deg), conventional backstepping, which adapts nothing, tracks within "
+        f"{err(noise['backstepping'])}. The paper's FTC's estimate rho_hat_1 grows from {rho0:g} to "
+        f"{noise['ftc']['rho_hat_1']:.3g} in 20 s (its error {err(noise['ftc'])}), and ftc_constrained's to "
+        f"{noise['ftc_constrained']['rho_hat_1']:.3g}, its error {err(noise['ftc_constrained'])}. The update law "
+        "(32) integrates lambda |v2| against a leakage epsilon(t) that decays to zero; noise keeps |v2| away "
+        "from zero, so rho_hat grows without bound (the parameter drift of adaptive laws without a dead zone or "
+        "a lasting leakage; Ioannou and Sun, Robust Adaptive Control, 1996), the faster the larger lambda (738 "
+        "for the tuned ftc_constrained, 30 for the retuned FTC). The sweep below gives the noise level at which "
+        "each law fails. These results hold for this step scenario, these gains and these two faults.",
+    ]
+
+
+def sensor_campaign_rows(folder: Path) -> tuple[list[str], list[str]]:
+    """The sensor-grid campaign's cases.csv: per law, the success counts over the bias grid, and the noise
+    sweep (per standard deviation and law: the outcome and max |z - z_d| over 12-20 s)."""
+    path = folder / "cases.csv"
+    if not path.is_file():
+        return [f"| (no campaign results in {folder}) | | | | | |"], []
+    rows = list(csv.DictReader(path.open()))
+    noise = "sensors.theta.noise.std"
+    grid = [r for r in rows if not r.get(noise)]
+    counts = []
+    for law in LAWS:
+        n, ok, div, _ = law_counts(grid, law)
+        if n:
+            lo, hi = wilson(ok, n)
+            counts.append(f"| {LAW_NAME[law]} | {n} | {ok} | {ok / n:.3f} | {lo:.3f}-{hi:.3f} | {div} |")
+    sweep = []
+    for std in dict.fromkeys(r[noise] for r in rows if r.get(noise)):
+        cells = []
+        for law in LAWS:
+            r = next(r for r in rows if r.get(noise) == std and r["law"] == law)
+            cells.append("left the envelope" if r["outcome"] == "diverged" else
+                         f"{float(r['max_abs_error[12,20].z']):.4f} m")
+        sweep.append(f"| {float(std):g} ({math.degrees(float(std)):.3g} deg) | " + " | ".join(cells) + " |")
+    return counts, sweep
+
+
+def sensor_grid_findings(folder: Path) -> list[str]:
+    """Per law, the depth biases of the sensor grid for which it succeeds at every onset, and those for which it
+    fails at every onset."""
+    path = folder / "cases.csv"
+    if not path.is_file():
+        return []
+    rows = [r for r in csv.DictReader(path.open()) if r.get("sensors.z.bias.offset")]
+    out = []
+    for law in LAWS:
+        by_offset: dict[float, set] = {}
+        for r in rows:
+            if r["law"] == law:
+                by_offset.setdefault(float(r["sensors.z.bias.offset"]), set()).add(r["success"] == "true")
+        always = [o for o, ok in sorted(by_offset.items()) if ok == {True}]
+        never = [o for o, ok in sorted(by_offset.items()) if ok == {False}]
+        mixed = [o for o, ok in sorted(by_offset.items()) if len(ok) == 2]
+        out.append(f"{LAW_NAME[law]}: succeeds at every onset for a bias of {', '.join(f'{o:g}' for o in always) or 'none'} m, "
+                   f"fails at every onset for {', '.join(f'{o:g}' for o in never) or 'none'} m"
+                   + (f", depends on the onset for {', '.join(f'{o:g}' for o in mixed)} m" if mixed else "") + ".")
+    return ["The true depth error is the bias: " + " ".join(out)]
+
+
 def campaign_rows(folder: Path) -> list[str]:
     path = folder / "cases.csv"
     if not path.is_file():
@@ -189,6 +291,8 @@ def write_beyond(out: Path, campaign: Path) -> Path:
     failed = failed_cases(campaign)
     tuned = load_scenario(LIMITS_SCENARIO).law_values["ftc_constrained"]
     heatmap = campaign / "heatmap.png"
+    sensor_counts, sensor_sweep = sensor_campaign_rows(campaign.parent / "sensor_grid")
+    sensor_table, sensor_found = sensor_rows()
     lines = [
         "# Beyond the paper: a fault-tolerant controller that works with real actuators",
         "",
@@ -330,6 +434,41 @@ def write_beyond(out: Path, campaign: Path) -> Path:
         "Gains tuned for limits are high gains: with no limit at all their first command is many radians, and "
         "the vehicle leaves the envelope within the first steps of the step scenario. A controller tuned for "
         "limited actuators is meant to be given its limits; they are its parameters.",
+        "",
+        "## Sensor faults",
+        "",
+        "`scenarios/sensor_faults.toml`: the paper's step to z = -1 m under the actuator limits above, with the "
+        "three laws and their gains, and two sensor faults (the sensor block, docs/MODEL.md \"Sensor faults\") in "
+        "place of the actuator faults: the depth sensor reads 0.1 m deep from 10 s (measured = true + 0.1; z is "
+        "positive down), and the pitch sensor has Gaussian noise of 0.05 deg from the start. Each fault alone too. "
+        "The true depth and what the controller measured at 20 s, max |z - z_d| over 12-20 s of each, and the "
+        "adaptive estimate rho_hat_1 at 20 s:",
+        "",
+        "| sensor faults | law | outcome | true z at 20 s [m] | measured z [m] | max \\|z - z_d\\| true, 12-20 s [m] "
+        "| measured [m] | rho_hat_1 at 20 s |",
+        "|---|---|---|---|---|---|---|---|",
+        *sensor_table,
+        "",
+        *sensor_findings(sensor_found),
+        "",
+        "`python -m supercav_cosim.campaign sensor_grid --out docs/campaigns/sensor_grid --engine monolithic`: "
+        "the depth bias 0.01-0.5 m against its onset 2-15 s (24 cases, no pitch noise), success = no divergence "
+        "and max |z - z_d| of the true depth over 12-20 s at most 0.05 m:",
+        "",
+        "| law | cases | successes | rate | 95 % interval | diverged |",
+        "|---|---|---|---|---|---|",
+        *sensor_counts,
+        "",
+        "![sensor grid](campaigns/sensor_grid/heatmap.png)",
+        "",
+        *sensor_grid_findings(campaign.parent / "sensor_grid"),
+        "",
+        "and a sweep of the pitch noise's standard deviation (no depth bias), max |z - z_d| of the true depth over "
+        "12-20 s:",
+        "",
+        "| pitch noise std [rad] | " + " | ".join(LAW_NAME[law] for law in LAWS) + " |",
+        "|---|---|---|---|",
+        *sensor_sweep,
     ]
     path = out / "BEYOND.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -1,8 +1,8 @@
-"""Build the three FMUs and the system files:
+"""Build the FMUs of the loop and the system files:
 python -m supercav_cosim.build [--out DIR] [--scenario S] [--law L] [--runtime bundled|system]
 
-Writes ``SupercavitatingVehicle.fmu``, ``AdaptiveFTCController.fmu``, ``ActuatorFaultInjector.fmu`` (from the slaves
-in ``fmu_src/``, by :mod:`.fmi.build`) and, for one scenario and law, ``SupercavLoop.ssp`` and
+Writes one FMU per component of the loop (``SupercavitatingVehicle.fmu``, ``SensorFaultInjector.fmu``,
+``AdaptiveFTCController.fmu``, ``ActuatorFaultInjector.fmu``, from the slaves in ``fmu_src/``, by :mod:`.fmi.build`) and, for one scenario and law, ``SupercavLoop.ssp`` and
 ``OspSystemStructure.xml`` (by :mod:`.cosim.ssp`, from the loop of :mod:`.loop`).  Exit status 2 for a bad
 scenario or option, 1 when an FMU cannot be built.
 """
@@ -29,7 +29,7 @@ def write_system_files(out: str | Path, scenario_path: str | Path, law: str, qui
     Parameters
     ----------
     out : str or Path
-        The folder that holds the three FMUs (:func:`~.fmus.build_fmus`); the files are written beside them.
+        The folder that holds the FMUs (:func:`~.fmus.build_fmus`); the files are written beside them.
     scenario_path : str or Path
         The scenario whose parameters the files carry: a file or a shipped scenario's name.
     law : str

@@ -12,6 +12,10 @@ CAMPAIGN is a campaign file or the name of a shipped campaign (``--list``).  A c
     laws = ["ftc", "backstepping"]             # optional: default the scenario's laws
     [grid]                                     # optional: the cartesian product; keys as `run --set` takes them
     "faults.fin.effectiveness.offset" = [0.4, 0.6, 0.8]
+    [sweep]                                    # optional: more cases, each one key at one value, the rest as the
+    "sensors.theta.noise.std" = [1e-4, 1e-3]   # base scenario has it
+    [sweep.with]                               # optional: values every sweep case also sets
+    "sensors.z.bias.enabled" = false
     [random]                                   # optional: samples drawn per grid point, from the seed
     samples = 100
     seed = 1
@@ -46,14 +50,14 @@ try:
     import tomllib
 except ImportError:  # Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 from . import catalog
 from .scenario import SIGNALS, ScenarioError, load_scenario
 
-TOP_KEYS = {"description", "scenario", "laws", "grid", "random", "success"}
+TOP_KEYS = {"description", "scenario", "laws", "grid", "sweep", "random", "success"}
 DISTRIBUTIONS = {"uniform": 2, "normal": 2, "choice": None}
 #: metrics a success bound may name, as "<metric>.<signal>"
 BOUNDED_METRICS = ("max_abs_error", "final_error", "iae", "recovery_time")
@@ -104,11 +108,16 @@ class Campaign:
     distributions: Mapping[str, tuple[str, list]]
     success: tuple[Bound, ...]
     digest: str
+    #: one-at-a-time cases: key -> values, each case the base scenario with that one key set (and sweep_with)
+    sweep: Mapping[str, list] = field(default_factory=dict)
+    #: values every sweep case also sets (``[sweep.with]``)
+    sweep_with: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def varied(self) -> list[str]:
         """The keys a case sets, in column order."""
-        return list(self.grid) + list(self.distributions)
+        swept = [k for k in [*self.sweep, *self.sweep_with] if k not in self.grid]
+        return list(self.grid) + list(self.distributions) + list(dict.fromkeys(swept))
 
     def windows(self) -> list[list[float]]:
         return [list(b.window) for b in self.success if b.window is not None]
@@ -197,6 +206,23 @@ def load_campaign(path: str | Path) -> Campaign:
             raise CampaignError(source, f"grid.{key}", values, "expected a non-empty list of values")
         for v in values:
             check(key, v, f"grid.{key}")
+    sweep = dict(raw.get("sweep", {})) if isinstance(raw.get("sweep", {}), dict) else raw["sweep"]
+    if not isinstance(sweep, dict):
+        raise CampaignError(source, "sweep", sweep, "expected a table")
+    sweep_with = sweep.pop("with", {})
+    if not isinstance(sweep_with, dict):
+        raise CampaignError(source, "sweep.with", sweep_with, "expected a table of values")
+    for key, value in sweep_with.items():
+        if key in sweep:
+            raise CampaignError(source, f"sweep.with.{key}", value, "also swept")
+        check(key, value, f"sweep.with.{key}")
+    for key, values in sweep.items():
+        if key in grid:
+            raise CampaignError(source, f"sweep.{key}", values, "also in [grid]")
+        if not isinstance(values, list) or not values:
+            raise CampaignError(source, f"sweep.{key}", values, "expected a non-empty list of values")
+        for v in values:
+            check(key, v, f"sweep.{key}")
     rnd = dict(raw.get("random", {}))
     if not isinstance(raw.get("random", {}), dict):
         raise CampaignError(source, "random", raw["random"], "expected a table")
@@ -208,8 +234,8 @@ def load_campaign(path: str | Path) -> Campaign:
         raise CampaignError(source, "random.seed", seed, "expected an integer")
     distributions = {}
     for key, spec in rnd.items():
-        if key in grid:
-            raise CampaignError(source, f"random.{key}", spec, "also in [grid]")
+        if key in grid or key in sweep:
+            raise CampaignError(source, f"random.{key}", spec, "also in [grid] or [sweep]")
         if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in DISTRIBUTIONS:
             raise CampaignError(source, f"random.{key}", spec, f"expected one of {{ {' | '.join(DISTRIBUTIONS)} = [...] }}")
         kind, args = next(iter(spec.items()))
@@ -260,7 +286,7 @@ def load_campaign(path: str | Path) -> Campaign:
     return Campaign(path=path, source=source, description=description, scenario=scenario_path,
                     scenario_source=scenario_source, laws=tuple(laws), grid=grid,
                     samples=samples, seed=seed, distributions=distributions, success=tuple(success),
-                    digest=hashlib.sha256(text.encode()).hexdigest()[:16])
+                    digest=hashlib.sha256(text.encode()).hexdigest()[:16], sweep=sweep, sweep_with=sweep_with)
 
 
 def _base_scenario(path: Path, source: str, given: str) -> tuple[Path, str]:
@@ -278,7 +304,8 @@ def _base_scenario(path: Path, source: str, given: str) -> tuple[Path, str]:
 
 
 def cases(campaign: Campaign) -> list[dict[str, Any]]:
-    """Every case's values: the grid's product, and per grid point ``samples`` draws from the seed."""
+    """Every case's values: the grid's product, per grid point ``samples`` draws from the seed; then the
+    sweep's cases, one key at one value each."""
     rng = random.Random(campaign.seed)
     keys = list(campaign.grid)
     out = []
@@ -293,6 +320,7 @@ def cases(campaign: Campaign) -> list[dict[str, Any]]:
                 else:
                     values[key] = args[rng.randrange(len(args))]
             out.append(values)
+    out += [{**campaign.sweep_with, key: v} for key, values in campaign.sweep.items() for v in values]
     return out
 
 
@@ -353,7 +381,7 @@ def _flatten(law_metrics: Mapping[str, Any]) -> dict[str, Any]:
 def case_rows(campaign: Campaign, out: Path, values: Mapping[str, Any]) -> list[dict[str, Any]]:
     """The cases.csv rows of one case (a row per law), from its files."""
     cid = case_id(values)
-    base = {"case": cid, **{k: values[k] for k in campaign.varied}}
+    base = {"case": cid, **{k: values.get(k) for k in campaign.varied}}  # a sweep case sets one key
     metrics_file = out / "cases" / cid / "metrics.json"
     if not metrics_file.is_file():
         return [{**base, "law": law, "outcome": "error", "success": False} for law in campaign.laws]
@@ -500,9 +528,13 @@ def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
         campaign = recorded_campaign(out)
     with open(out / "cases.csv", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
+    # the sweep's cases (one key set, none of the grid's) are summarised on their own, after the rest
+    swept = [r for r in rows if any(r.get(k) for k in campaign.sweep)]
+    rows = [r for r in rows if r not in swept]
     laws = list(campaign.laws)
     lines = [f"# Campaign {campaign.path.stem}", "", campaign.description, "",
-             f"Base scenario `{campaign.scenario_source}`; {len(rows) // max(1, len(laws))} cases, laws "
+             f"Base scenario `{campaign.scenario_source}`; {len(rows) // max(1, len(laws))} cases"
+             + (f" (and {len(swept) // max(1, len(laws))} of the sweep, below)" if swept else "") + ", laws "
              f"{', '.join(laws)}. Success: no divergence and "
              + (", ".join(f"{b.column} {'<= ' + format(b.below, 'g') if b.below is not None else ''}"
                           f"{' >= ' + format(b.above, 'g') if b.above is not None else ''}" for b in campaign.success)
@@ -569,6 +601,22 @@ def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
         lines += ["", "Empirical CDFs over all cases; a case that diverged, or never recovered within the scenario's "
                   "tolerance, never reaches the curve (so each curve ends below 1):", "",
                   "![cdf](cdf.png)", ""]
+    for key in campaign.sweep:
+        fixed = ", ".join(f"{k} = {_literal(v)}" for k, v in campaign.sweep_with.items())
+        lines += ["", f"Sweep of `{key}` (the rest as the base scenario{', with ' + fixed if fixed else ''}): "
+                  "success (o) or not (x, d = diverged), and "
+                  f"{metric} in m, per law:", "", "| " + key + " | " + " | ".join(laws) + " |",
+                  "|---" * (1 + len(laws)) + "|"]
+        for v in campaign.sweep[key]:
+            cells = []
+            for law in laws:
+                r = next((r for r in swept if r["law"] == law and r.get(key) and float(r[key]) == float(v)), None)
+                if r is None:
+                    cells.append("")
+                else:
+                    mark = "o" if r["success"] == "true" else ("d" if r["outcome"] == "diverged" else "x")
+                    cells.append(f"{mark} {value(r, metric):.3g}")
+            lines.append((f"| {v:g} | " if isinstance(v, float) else f"| {v} | ") + " | ".join(cells) + " |")
     (out / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     return out / "summary.md"
 

@@ -1,4 +1,5 @@
-"""The project's three FMUs: built from the slaves in ``fmu_src/``, and whether a folder holds current ones."""
+"""The FMUs of the loop (:data:`~.loop_description.LOOP`): built from the slaves in ``fmu_src/``, and whether a
+folder holds current ones."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -24,7 +25,7 @@ def fmus_are_current(out: str | Path, runtime: str = "bundled") -> bool:
 
 
 def build_fmus(out: str | Path = BUILD_DIR, quiet: bool = True, runtime: str = "bundled") -> dict[str, Path]:
-    """Build the three FMUs into ``out``.
+    """Build the FMUs into ``out``, one per slave in ``fmu_src/``.
 
     Parameters
     ----------

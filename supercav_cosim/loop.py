@@ -1,49 +1,38 @@
-"""The vehicle loop: plant -> controller -> actuator block -> plant, run by either engine through :func:`simulate`.
+"""The vehicle loop of :data:`~.loop_description.LOOP`, run by either engine through :func:`simulate`.
 
-* ``monolithic``: the three blocks of ``model/`` in this process, no FMI.  At each communication point t_k
-  (fixed step h, with every fault onset/end on the grid) the controller samples the plant state and the
-  reference and computes u_k (zero-order hold), the actuator block applies saturation and faults to u_k,
-  giving tau_k, and the plant integrates from t_k to t_k+1 with tau_k held (rho_hat is integrated too).
-* ``cosim``: the three FMUs driven by the co-simulation master (:mod:`.cosim.master`), wired by
-  :func:`loop_system`; the FMUs are built first when they are missing or older than their sources.
-  Its Gauss-Seidel order (controller, faults, plant) is the monolithic engine's zero-order hold, and gives
-  the same numbers.
+* ``monolithic``: the blocks of ``model/`` in this process, no FMI, walked in the loop's Gauss-Seidel order
+  along its connections.  At each communication point t_k (fixed step h, with every fault onset/end on the
+  grid) each block reads its inputs from the latest outputs of its sources: the sensor block samples the
+  plant's state, the controller computes u_k from the measured state and the reference (zero-order hold),
+  the actuator block applies saturation and faults to u_k, giving tau_k, and the plant integrates from t_k to
+  t_k+1 with tau_k held (rho_hat is integrated too).
+* ``cosim``: the FMUs driven by the co-simulation master (:mod:`.cosim.master`), wired by
+  :func:`loop_system` from the same description; the FMUs are built first when they are missing or older
+  than their sources.  Its Gauss-Seidel order is the monolithic engine's, and gives the same numbers.
 
 Both return a :class:`~.cosim.trajectory.Trajectory` with the columns :data:`COLUMNS`.
 """
 from __future__ import annotations
 
+import re
+from operator import itemgetter
 from pathlib import Path
 
 import numpy as np
 
-import re
-
 from .cosim.master import run_system
-from .cosim.system import Component, Connection, StepFailed, System
+from .cosim.system import Component, StepFailed, System
 from .cosim.timegrid import communication_points
 from .cosim.trajectory import Trajectory
 from .fmus import build_fmus, fmus_are_current
-from .model.blocks import ControllerBlock, FaultBlock, PlantBlock
+from .loop_description import LOOP, LoopDescription
 from .model.specs import EnvelopeError
 from .project import BUILD_DIR
 from .scenario import Scenario
 
 ENGINES = ("cosim", "monolithic")
-#: the loop's components: instance name -> (block, model identifier of its FMU), in Gauss-Seidel order
-COMPONENTS = {"controller": (ControllerBlock, "AdaptiveFTCController"),
-              "faults": (FaultBlock, "ActuatorFaultInjector"),
-              "plant": (PlantBlock, "SupercavitatingVehicle")}
-#: plant -> controller -> faults -> plant, by connector name
-CONNECTIONS = [Connection.parse(c) for c in (
-    "plant.z -> controller.z", "plant.theta -> controller.theta", "plant.w -> controller.w",
-    "plant.q -> controller.q",
-    "controller.delta_f_cmd -> faults.delta_f_cmd", "controller.delta_c_cmd -> faults.delta_c_cmd",
-    "faults.delta_f -> plant.delta_f", "faults.delta_c -> plant.delta_c",
-)]
-#: result columns: time, then every output of the plant, the controller and the actuator block
-COLUMNS: list[str] = ["time"] + [f"{name}.{s.name}" for name in ("plant", "controller", "faults")
-                                 for s in COMPONENTS[name][0].OUTPUTS]
+#: result columns: time, then every output of every component of the loop, in stepping order
+COLUMNS: list[str] = LOOP.columns()
 
 
 class Diverged(Exception):
@@ -62,19 +51,20 @@ class Diverged(Exception):
 _ENVELOPE_MESSAGE = re.compile(r"left the model's envelope at t = (\S+) s: (.*)")
 
 
-def loop_system(scenario: Scenario, law: str, fmu_dir: str | Path) -> System:
-    """The plant/controller/faults loop of ``scenario`` with control law ``law``, as a co-simulation system.
+def loop_system(scenario: Scenario, law: str, fmu_dir: str | Path, loop: LoopDescription = LOOP) -> System:
+    """The loop of ``scenario`` with control law ``law``, as a co-simulation system.
 
     FMUs come from ``fmu_dir`` unless the scenario's ``[fmus]`` table names others.
     """
     params = scenario.component_parameters(law)
-    comps = [Component(name, Path(scenario.fmus.get(name, Path(fmu_dir) / f"{model}.fmu")), params[name])
-             for name, (_, model) in COMPONENTS.items()]
-    return System(comps, CONNECTIONS)
+    comps = [Component(c.name, Path(scenario.fmus.get(c.name, Path(fmu_dir) / f"{c.model}.fmu")), params[c.name])
+             for c in loop.components]
+    return System(comps, list(loop.connections))
 
 
 def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str | None = None,
-             fmu_dir: str | Path | None = None, progress: bool = False, stats: dict | None = None) -> Trajectory:
+             fmu_dir: str | Path | None = None, progress: bool = False, stats: dict | None = None,
+             loop: LoopDescription = LOOP) -> Trajectory:
     """Run the closed loop of ``scenario`` with control law ``law`` through ``engine``.
 
     Parameters
@@ -93,11 +83,14 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
         Report progress (and FMU builds) on stderr.
     stats : dict, optional
         Filled by the co-simulation master (see :func:`~.cosim.master.run_system`).
+    loop : LoopDescription, optional
+        The loop to run (default :data:`~.loop_description.LOOP`; ``LOOP.without("sensors")`` is the loop
+        without its sensor block).
 
     Returns
     -------
     Trajectory
-        ``time`` and :data:`COLUMNS`, one row per communication point.
+        ``time`` and the loop's columns (:data:`COLUMNS`), one row per communication point.
 
     Raises
     ------
@@ -115,13 +108,13 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
     if law not in scenario.laws:
         raise ValueError(f"law {law!r} is not one of the scenario's laws {list(scenario.laws)}")
     if engine == "monolithic":
-        return simulate_monolithic(scenario, law)
+        return simulate_monolithic(scenario, law, loop)
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else BUILD_DIR
     if not fmus_are_current(fmu_dir):
         build_fmus(fmu_dir, quiet=not progress)
     try:
-        return run_system(loop_system(scenario, law, fmu_dir), scenario.start, scenario.stop, scenario.step,
-                          scenario.event_times(), coupling or scenario.coupling, record=COLUMNS[1:],
+        return run_system(loop_system(scenario, law, fmu_dir, loop), scenario.start, scenario.stop, scenario.step,
+                          scenario.event_times(), coupling or scenario.coupling, record=loop.columns()[1:],
                           progress=progress, stats=stats)
     except StepFailed as e:
         for message in e.messages:
@@ -131,32 +124,63 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
         raise
 
 
-def simulate_monolithic(scenario: Scenario, law: str) -> Trajectory:
-    """The loop in this process: each block's ``outputs`` then ``advance``, in Gauss-Seidel order."""
+def simulate_monolithic(scenario: Scenario, law: str, loop: LoopDescription = LOOP) -> Trajectory:
+    """The loop in this process: in stepping order, each block reads its inputs from the latest outputs of
+    its sources (unconnected inputs at their start values), then ``outputs`` and ``advance``.
+
+    The sampling rules are the master's (:mod:`.cosim.master`): a sampled block's outputs are its sample at
+    t_k, held over the step; a continuous block's row at t_k is its outputs with its new inputs, and what the
+    blocks after it read are its outputs after the step, at t_k+1 with those inputs.
+    """
     start = scenario.start
     grid = communication_points(start, scenario.stop, scenario.step, scenario.event_times())
-    plant = PlantBlock(scenario.plant, start)
-    controller = ControllerBlock(scenario.controller(law), start)
-    faults = FaultBlock(scenario.faults, start)
-    no_external_reference = (0.0,) * (len(ControllerBlock.INPUTS) - 4)
-    data = np.empty((len(grid), len(COLUMNS)))
-    c_out = f_out = p_in = ()
+    blocks = [c.block(c.block.configure(scenario.parameters(c.name, law)), start) for c in loop.components]
+    # every output of every block, then the start values of the unconnected inputs, in one flat list; each
+    # block's inputs are picked out of it by index
+    offsets, n = [], 0
+    for c in loop.components:
+        offsets.append(n)
+        n += len(c.block.OUTPUTS)
+    values = [s.start for c in loop.components for s in c.block.OUTPUTS]
+    where = {(c.name, s.name): offsets[i] + j for i, c in enumerate(loop.components)
+             for j, s in enumerate(c.block.OUTPUTS)}
+    sources = loop.sources()
+    pickers = []
+    for c in loop.components:
+        fed = {inp: (src, out) for inp, src, out in sources[c.name]}
+        index = []
+        for s in c.block.INPUTS:
+            if s.name in fed:
+                index.append(where[fed[s.name]])
+            else:
+                index.append(len(values))
+                values.append(s.start)
+        pickers.append(itemgetter(*index) if len(index) > 1 else (lambda v, i=index[0]: (v[i],)))
+    spans = [slice(offsets[i], offsets[i] + len(c.block.OUTPUTS)) for i, c in enumerate(loop.components)]
+    steps = list(zip(blocks, pickers, spans, [c.block.SAMPLED for c in loop.components]))
+    # initialisation: the outputs at the start, passed along the connections once per block (as the master
+    # does), so that every block sees its sources' initial outputs
+    for _ in blocks:
+        for block, pick, span, _sampled in steps:
+            values[span] = block.outputs(pick(values), start)
+    record = [tuple(values[span]) for span in spans]   # each block's row values, as last recorded
+    data = np.empty((len(grid), 1 + n))
     for k in range(len(grid) - 1):
         t = grid[k]
         h = grid[k + 1] - t
-        # the controller's inputs z, theta, w, q are the plant's first outputs, its state (no feedthrough)
-        c_in = plant.x + no_external_reference
-        c_out = controller.outputs(c_in, t)
-        controller.advance(c_in, t, h)
-        f_in = c_out[:2]
-        f_out = faults.outputs(f_in, t)
-        faults.advance(f_in, t, h)
-        p_in = f_out[:2]
-        data[k] = (t,) + plant.outputs(p_in, t) + c_out + f_out
-        try:
-            plant.advance(p_in, t, h)
-        except EnvelopeError as e:
-            raise Diverged(Trajectory(list(COLUMNS), data[:k + 1].copy()), e.time, e.reason) from None
-    # final point: the new state; the controller and the actuator block hold the last step's values
-    data[-1] = (grid[-1],) + plant.outputs(p_in, grid[-1]) + c_out + f_out
-    return Trajectory(list(COLUMNS), data)
+        for i, (block, pick, span, sampled) in enumerate(steps):
+            inputs = pick(values)
+            out = block.outputs(inputs, t)
+            record[i] = out
+            try:
+                block.advance(inputs, t, h)
+            except EnvelopeError as e:
+                data[k] = (t,) + sum(record, ())
+                raise Diverged(Trajectory(loop.columns(), data[:k + 1].copy()), e.time, e.reason) from None
+            values[span] = out if sampled else block.outputs(inputs, t + h)
+        data[k] = (t,) + sum(record, ())
+    # final point: continuous blocks at the new time with the last step's inputs; sampled blocks hold the last
+    # step's values
+    data[-1] = (grid[-1],) + sum((tuple(values[span]) if not sampled else record[i]
+                                  for i, (_, _, span, sampled) in enumerate(steps)), ())
+    return Trajectory(loop.columns(), data)

@@ -37,7 +37,7 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     p.add_argument("--list", action="store_true", help="list the shipped scenarios and campaigns, and exit")
     p.add_argument("--out", default=str(RESULTS_DIR), metavar="DIR", help="results folder (default: ./results)")
     p.add_argument("--engine", choices=ENGINES, default="cosim",
-                   help="cosim: the three FMUs driven by the fmpy master (default; builds the FMUs in build/ when "
+                   help="cosim: the loop's FMUs driven by the fmpy master (default; builds the FMUs in build/ when "
                         "they are missing or older than their sources); monolithic: the in-process library loop")
     p.add_argument("--fmu-dir", default=None, metavar="DIR", help="where the FMUs are (default: ./build)")
     p.add_argument("--coupling", choices=COUPLINGS, default=None,

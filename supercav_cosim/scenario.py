@@ -1,6 +1,7 @@
 """Scenario files: TOML in ``scenarios/`` (or anywhere, by path), validated into a :class:`Scenario`.
 
-Layout (every table but ``[simulation]`` is optional; every key has the default of Table 1 / Section 4)::
+One section per component of the loop (:data:`~.loop_description.LOOP`), plus the run's own tables.  Layout
+(every table but ``[simulation]`` is optional; every key has the default of Table 1 / Section 4)::
 
     description = "free text"
     [simulation]   start, stop, step (communication step h), laws = ["ftc", "backstepping"], coupling
@@ -16,12 +17,15 @@ Layout (every table but ``[simulation]`` is optional; every key has the default 
                    amplitude omega phase
     [faults.fin], [faults.cavitator]  u_max, and sub-tables rate_limit, effectiveness, bias, stuck, each
                    with enabled, onset, end (rate_limit's enabled defaults to true, the others' to false)
+    [sensors.z], [sensors.theta], [sensors.w], [sensors.q]  sub-tables scale, bias, drift, noise, freeze,
+                   each with enabled, onset, end (model/sensors.py)
     [metrics]      windows = [[t0, t1], ...], tolerance = {z = .., theta = .., w = .., q = ..}
-    [fmus]         plant, controller, faults: paths of FMUs to use instead of the built ones
+    [fmus]         one key per component (plant, sensors, controller, faults): an FMU to use instead of
+                   the built one
 
-The keys below ``[plant]``, ``[controller]`` (with ``nominal.`` and ``reference.`` prefixes) and
-``[faults]`` are, joined with dots, exactly the FMU parameter names, so a scenario section is the
-parameter set of one component.  Angles are in radians, as everywhere in the project.
+The keys below a component's section (for ``[controller]`` with ``nominal.`` and ``reference.`` prefixes)
+are, joined with dots, exactly the FMU parameter names, so a scenario section is the parameter set of one
+component.  Angles are in radians, as everywhere in the project.
 
 Every error is a :class:`ScenarioError` naming the file, the key and the value.
 """
@@ -37,13 +41,14 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from . import catalog
-from .model.blocks import ControllerBlock, ControllerConfig, FaultBlock, FaultConfig, PlantBlock, PlantConfig
+from .loop_description import LOOP
+from .model.blocks import ControllerBlock, ControllerConfig
 from .model.parameters import ACTUATORS, LAWS, REFERENCE_KINDS
 from .model.specs import ParameterError, ParameterSpec
 
-PLANT_TABLE = PlantBlock.table()
 CONTROLLER_TABLE = ControllerBlock.table()
-FAULT_TABLE = FaultBlock.table()
+#: the component whose section has per-law tables and takes the [reference] table
+CONTROLLER = "controller"
 
 COUPLINGS = ("gauss-seidel", "jacobi")
 SIGNALS = ("z", "theta", "w", "q")
@@ -70,7 +75,8 @@ class MetricsConfig:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A validated scenario.  ``*_values`` are complete FMU parameter sets (enumerations as integers).
+    """A validated scenario.  ``values`` holds, per component of the loop, its complete FMU parameter set
+    (enumerations as integers; the controller's without ``law``, which each run sets).
 
     ``path`` is the file that was read; ``source`` is how the scenario was named, which results record: the
     path as given (relative to where the command ran) or the shipped name.
@@ -85,43 +91,55 @@ class Scenario:
     step: float
     laws: tuple[str, ...]
     coupling: str
-    plant_values: Mapping[str, Any]
-    controller_values: Mapping[str, Any]
-    fault_values: Mapping[str, Any]
+    values: Mapping[str, Mapping[str, Any]]
     metrics: MetricsConfig
     fmus: Mapping[str, Path]
     #: per law, the controller values of its ``[controller.<law>]`` table (over ``controller_values``)
     law_values: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
+    @property
+    def controller_values(self) -> Mapping[str, Any]:
+        """The controller's parameters common to every law."""
+        return self.values[CONTROLLER]
+
     def controller_parameters(self, law: str) -> dict[str, Any]:
         """The controller FMU's complete parameter set for control law ``law``."""
-        return {**self.controller_values, **self.law_values.get(law, {}), "law": LAWS[law]}
+        return {**self.values[CONTROLLER], **self.law_values.get(law, {}), "law": LAWS[law]}
 
-    @property
-    def plant(self) -> PlantConfig:
-        """The plant block's configuration."""
-        return PlantBlock.configure(self.plant_values)
+    def parameters(self, name: str, law: str | None = None) -> dict[str, Any]:
+        """Component ``name``'s complete parameter set (the controller's for control law ``law``, default the
+        scenario's first)."""
+        if name == CONTROLLER:
+            return self.controller_parameters(law or self.laws[0])
+        return dict(self.values[name])
 
-    @property
-    def faults(self) -> FaultConfig:
-        """The actuator block's configuration."""
-        return FaultBlock.configure(self.fault_values)
+    def config(self, name: str, law: str | None = None) -> Any:
+        """Component ``name``'s block configuration (``Block.configure`` of its parameters)."""
+        return LOOP.by_name[name].block.configure(self.parameters(name, law))
 
     def controller(self, law: str) -> ControllerConfig:
         """The controller block's configuration with control law ``law``."""
         return ControllerBlock.configure(self.controller_parameters(law))
 
     def component_parameters(self, law: str) -> dict[str, dict[str, Any]]:
-        """Parameter values per component instance (plant, controller, faults) for one law."""
-        return {"plant": dict(self.plant_values),
-                "controller": self.controller_parameters(law),
-                "faults": dict(self.fault_values)}
+        """Parameter values per component instance of the loop, for one law."""
+        return {name: self.parameters(name, law) for name in LOOP.names}
+
+    def _fault_configs(self):
+        """(scenario section, configuration) of every component that has faults (``fault_onsets``)."""
+        for c in LOOP.components:
+            if c.name != CONTROLLER:
+                config = self.config(c.name)
+                if hasattr(config, "fault_onsets"):
+                    yield c.section, config
 
     @property
     def fault_onsets(self) -> dict[str, float]:
-        """Scenario key of every enabled fault (``faults.fin.effectiveness``) -> its onset
-        (:meth:`~.model.blocks.FaultConfig.fault_onsets`)."""
-        return {f"faults.{name}": t for name, t in self.faults.fault_onsets(self.start).items()}
+        """Scenario key of every enabled fault (``faults.fin.effectiveness``, ``sensors.z.bias``) -> its onset
+        (the blocks' ``fault_onsets``: :meth:`~.model.blocks.FaultConfig.fault_onsets`,
+        :meth:`~.model.blocks.SensorConfig.fault_onsets`)."""
+        return {f"{section}.{fault}": t for section, config in self._fault_configs()
+                for fault, t in config.fault_onsets(self.start).items()}
 
     @property
     def fault_onset(self) -> float | None:
@@ -131,7 +149,7 @@ class Scenario:
 
     def event_times(self) -> list[float]:
         """Fault onset/end times and the reference's switching time: the grid hits each exactly."""
-        events = self.faults.event_times()
+        events = [t for _, config in self._fault_configs() for t in config.event_times()]
         ref = self.controller(self.laws[0]).reference
         if ref.kind in ("step", "ramp"):
             events.append(ref.time)
@@ -139,7 +157,7 @@ class Scenario:
 
 
 # ---------------------------------------------------------------------------------------------
-_TOP_KEYS = {"description", "simulation", "plant", "controller", "reference", "faults", "metrics", "fmus"}
+_TOP_KEYS = {"description", "simulation", "reference", "metrics", "fmus"} | {c.section for c in LOOP.components}
 _SIM_KEYS = {"start", "stop", "step", "laws", "coupling"}
 
 
@@ -269,8 +287,9 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
     if coupling not in COUPLINGS:
         raise ScenarioError(source, "simulation.coupling", coupling, f"expected one of {list(COUPLINGS)}")
 
-    plant_values = _params(source, "plant", PLANT_TABLE, _flatten(raw.get("plant", {})))
-    controller_given = _flatten(raw.get("controller", {}))
+    values = {c.name: _params(source, c.section, c.block.table(), _flatten(raw.get(c.section, {})))
+              for c in LOOP.components if c.name != CONTROLLER}
+    controller_given = _flatten(raw.get(CONTROLLER, {}))
     if "law" in controller_given:
         raise ScenarioError(source, "controller.law", controller_given["law"], "set the laws in simulation.laws")
     for k, v in controller_given.items():
@@ -295,18 +314,18 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
         raise ScenarioError(source, "reference.kind", ref_given.get("kind"), "a scenario needs a built-in reference")
     controller_values.update({k: v for k, v in reference_values.items() if k.startswith("reference.")})
     controller_values.pop("law")
-    fault_values = _params(source, "faults", FAULT_TABLE, _flatten(raw.get("faults", {})))
     # the constrained law believes the actuator block's limits unless [controller.limits] says otherwise
     for actuator in ACTUATORS:
         for limit, fault_key in (("u_max", "u_max"), ("rate", "rate_limit.rate")):
             if f"limits.{actuator}.{limit}" not in controller_given:
-                controller_values[f"limits.{actuator}.{limit}"] = fault_values[f"{actuator}.{fault_key}"]
+                controller_values[f"limits.{actuator}.{limit}"] = values["faults"][f"{actuator}.{fault_key}"]
+    values[CONTROLLER] = controller_values
 
     metrics = _metrics(source, raw.get("metrics", {}))
     fmus = {}
     for k, v in raw.get("fmus", {}).items():
-        if k not in ("plant", "controller", "faults"):
-            raise ScenarioError(source, f"fmus.{k}", v, "unknown key (expected plant, controller or faults)")
+        if k not in LOOP.names:
+            raise ScenarioError(source, f"fmus.{k}", v, f"unknown key (expected one of {LOOP.names})")
         if not isinstance(v, str):
             raise ScenarioError(source, f"fmus.{k}", v, "expected a path")
         p = (path.parent / v).resolve()
@@ -315,11 +334,11 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
         fmus[k] = p
 
     scenario = Scenario(path=path, source=label, name=path.stem, description=description, start=start, stop=stop, step=step,
-                        laws=tuple(laws), coupling=coupling, plant_values=plant_values,
-                        controller_values=controller_values, fault_values=fault_values, metrics=metrics, fmus=fmus,
+                        laws=tuple(laws), coupling=coupling, values=values, metrics=metrics, fmus=fmus,
                         law_values=law_values)
     # Cross-field checks of the blocks (cavity geometry, fault windows), naming the key that caused them.
-    checks = [("plant.", lambda: scenario.plant), ("faults.", lambda: scenario.faults)]
+    checks = [(f"{c.section}.", lambda name=c.name: scenario.config(name)) for c in LOOP.components
+              if c.name != CONTROLLER]
     checks += [("controller.nominal.", lambda law=law: scenario.controller(law)) for law in laws]
     for prefix, build in checks:
         try:

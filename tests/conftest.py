@@ -16,6 +16,6 @@ def root() -> Path:
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
-    """The three FMUs, built once per test session from the current sources."""
+    """The FMUs of the loop, built once per test session from the current sources."""
     from supercav_cosim.fmus import build_fmus
     return build_fmus(tmp_path_factory.mktemp("fmus"))

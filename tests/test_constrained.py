@@ -140,12 +140,12 @@ def test_first_sample_takes_the_direction_kept_command_then_the_rate_limit_holds
 def test_controller_limits_default_to_the_actuator_block_and_a_limits_table_overrides(tmp_path):
     s = load_scenario(LIMITS_SCENARIO)
     cfg = s.controller("ftc_constrained")
-    assert cfg.limits.u_max == (s.faults.fin.u_max, s.faults.cavitator.u_max) == (math.radians(25), math.radians(15))
-    assert cfg.limits.rate == (s.faults.fin.rate, s.faults.cavitator.rate)
+    assert cfg.limits.u_max == (s.config("faults").fin.u_max, s.config("faults").cavitator.u_max) == (math.radians(25), math.radians(15))
+    assert cfg.limits.rate == (s.config("faults").fin.rate, s.config("faults").cavitator.rate)
     s = load_scenario(LIMITS_SCENARIO, ["controller.limits.fin.u_max=0.3", "controller.limits.cavitator.rate=1.0"])
     cfg = s.controller("ftc_constrained")
     assert cfg.limits.u_max == (0.3, math.radians(15)) and cfg.limits.rate == (math.radians(200), 1.0)
-    assert s.faults.fin.u_max == math.radians(25)  # the actuator is what it is
+    assert s.config("faults").fin.u_max == math.radians(25)  # the actuator is what it is
 
 
 def test_a_law_table_sets_that_law_only():
@@ -185,8 +185,8 @@ def test_commands_respect_the_limits_by_construction(limits_run):
     and rate limit never act: what reaches the vehicle is g * command + d (Eq 18) at every sample."""
     s, tr = limits_run
     h = np.diff(tr.time)
-    for cmd, act, g, d, lim in (("delta_f_cmd", "delta_f", "g_f", "d_f", s.faults.fin),
-                                ("delta_c_cmd", "delta_c", "g_c", "d_c", s.faults.cavitator)):
+    for cmd, act, g, d, lim in (("delta_f_cmd", "delta_f", "g_f", "d_f", s.config("faults").fin),
+                                ("delta_c_cmd", "delta_c", "g_c", "d_c", s.config("faults").cavitator)):
         u = tr[f"controller.{cmd}"]
         assert np.max(np.abs(u)) <= lim.u_max
         assert np.all(np.abs(np.diff(u)[:-1]) <= lim.rate * h[:-1] * (1 + 1e-9))
@@ -226,7 +226,7 @@ def test_without_actuator_limits_no_worse_than_twice_the_paper_ftc_after_the_fau
     path = scenario_dir() / f"{name}.toml"
     onset = load_scenario(path).fault_onset
     s = load_scenario(path, sets)
-    assert s.faults.fin.u_max == math.inf and s.controller("ftc_constrained").limits.u_max[0] == math.radians(25)
+    assert s.config("faults").fin.u_max == math.inf and s.controller("ftc_constrained").limits.u_max[0] == math.radians(25)
     ftc = case_error(path, "ftc", [], onset)
     mine = case_error(path, "ftc_constrained", sets, onset)
     assert mine <= 2.0 * ftc

@@ -77,13 +77,13 @@ def test_a_second_vehicle_is_one_more_component(fmu_dir):
     """The wiring is data: a second plant (other speed) fed by the same actuator block, added to the lists."""
     s = load_scenario(FAULTS, ["simulation.stop=0.5"])
     base = loop_system(s, "ftc", fmu_dir)
-    plant2 = Component("plant2", fmu_dir / "SupercavitatingVehicle.fmu", {**s.plant_values, "V": 70.0})
+    plant2 = Component("plant2", fmu_dir / "SupercavitatingVehicle.fmu", {**s.parameters("plant"), "V": 70.0})
     system = System(list(base.components) + [plant2], list(base.connections) + [
         Connection.parse("faults.delta_f -> plant2.delta_f"), Connection.parse("faults.delta_c -> plant2.delta_c")])
     tr = run_system(system, s.start, s.stop, s.step, s.event_times(),
                     record=["faults.delta_f", "faults.delta_c", "plant.z", "plant2.z", "plant2.q"])
     # independent path: the library integrating the recorded actuator outputs
-    x = tuple(s.plant.initial)
+    x = tuple(s.config("plant").initial)
     p70 = VehicleParams(V=70.0)
     for k in range(len(tr.time) - 1):
         x = rk4_step(x, tr["faults.delta_f"][k], tr["faults.delta_c"][k], tr.time[k + 1] - tr.time[k], 1, p70)

@@ -1,4 +1,4 @@
-"""The three FMUs: valid, equal to the library, robust to bad input, independent, resettable, restorable."""
+"""The loop's FMUs: valid, equal to the library, robust to bad input, independent, resettable, restorable."""
 import math
 import os
 import shutil
@@ -13,7 +13,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from fmi_helpers import Instance
+from fmi_helpers import MODELS, Instance
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
 from supercav_cosim.fmus import fmus_are_current
 from supercav_cosim.loop import simulate
@@ -22,7 +22,6 @@ from supercav_cosim.model.vehicle import VehicleParams
 from supercav_cosim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = ["SupercavitatingVehicle", "AdaptiveFTCController", "ActuatorFaultInjector"]
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -54,8 +53,8 @@ def test_model_description_is_complete(fmus, model):
 
 
 def test_build_marks_fmus_current_and_is_fast(fmus):
-    assert fmus_are_current(Path(fmus[MODELS[0]]).parent)
-    names = zipfile.ZipFile(fmus[MODELS[0]]).namelist()
+    assert fmus_are_current(Path(fmus["SupercavitatingVehicle"]).parent)
+    names = zipfile.ZipFile(fmus["SupercavitatingVehicle"]).namelist()
     assert "binaries/linux64/SupercavitatingVehicle.so" in names
     assert "binaries/linux64/SupercavitatingVehicle-pythonfmu.so" in names
     assert not any(n.startswith("resources/supercav_cosim/") for n in names)  # vendored under a hashed name

@@ -12,14 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmi_helpers import Instance
+from fmi_helpers import MODELS, Instance
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
 from supercav_cosim.loop import Diverged, simulate
 from supercav_cosim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
-MODELS = ["SupercavitatingVehicle", "AdaptiveFTCController", "ActuatorFaultInjector"]
 
 
 def _raw(inst, name, *args):
@@ -184,7 +183,8 @@ def test_a_run_that_stays_in_the_envelope_says_ok(tmp_path):
 # ---------------------------------------------------------------------------------------------
 # Memory
 # ---------------------------------------------------------------------------------------------
-def test_instantiate_and_free_in_a_loop_keeps_memory_flat(fmus, tmp_path):
+@pytest.mark.parametrize("model", ["SupercavitatingVehicle", "SensorFaultInjector"])
+def test_instantiate_and_free_in_a_loop_keeps_memory_flat(fmus, tmp_path, model):
     """Measured before the fix: 11 KB a cycle (6.4 KB with C-side values), from pythonfmu's findClass running the
     slave module again on every fmi2Instantiate.  Budget: 1 KB a cycle (the issue's 10 MB for 10,000)."""
     script = tmp_path / "cycles.py"
@@ -192,7 +192,7 @@ def test_instantiate_and_free_in_a_loop_keeps_memory_flat(fmus, tmp_path):
         "import gc, sys, tempfile",
         "from fmpy import extract, read_model_description",
         "from fmpy.fmi2 import FMU2Slave",
-        f"path = {str(fmus['SupercavitatingVehicle'])!r}",
+        f"path = {str(fmus[model])!r}",
         "md = read_model_description(path); d = extract(path, tempfile.mkdtemp())",
         "def rss():",
         "    return int(open('/proc/self/statm').read().split()[1]) * 4096",

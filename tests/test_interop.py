@@ -19,6 +19,7 @@ from supercav_cosim.cosim.master import run_system
 from supercav_cosim.cosim.ssp import read_ssp, validate_ssd
 from supercav_cosim.fmi.build import build_fmu
 from supercav_cosim.loop import simulate
+from supercav_cosim.loop_description import LOOP
 from supercav_cosim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -57,17 +58,17 @@ def test_ssp_validates_against_the_ssp_1_0_schema(system_dir):
     ssd = zipfile.ZipFile(system_dir / "SupercavLoop.ssp").read("SystemStructure.ssd")
     assert validate_ssd(ssd) == []
     names = zipfile.ZipFile(system_dir / "SupercavLoop.ssp").namelist()
-    assert {"resources/SupercavitatingVehicle.fmu", "resources/AdaptiveFTCController.fmu",
-            "resources/ActuatorFaultInjector.fmu"} <= set(names)
+    assert {f"resources/{m}.fmu" for m in LOOP.models} <= set(names)
     text = ssd.decode()
-    for needle in ('name="plant"', 'name="controller"', 'name="faults"', 'startConnector="delta_f_cmd"',
-                   'baseStepSize="0.001"', 'stopTime="20.0"', 'name="theta0"'):
+    for needle in [f'name="{n}"' for n in LOOP.names] + [
+            'startConnector="delta_f_cmd"', 'startElement="sensors" startConnector="z_meas"',
+            'baseStepSize="0.001"', 'stopTime="20.0"', 'name="theta0"']:
         assert needle in text
 
 
 def test_project_master_runs_the_same_ssp(system_dir, jacobi, tmp_path):
     system, start, stop, step = read_ssp(system_dir / "SupercavLoop.ssp", tmp_path / "x")
-    assert [c.name for c in system.components] == ["controller", "faults", "plant"]
+    assert [c.name for c in system.components] == LOOP.names
     assert (start, stop, step) == (0.0, STOP, H)
     s = load_scenario(FAULTS)
     tr = run_system(system, start, 6.0, step, s.event_times(), coupling="jacobi",

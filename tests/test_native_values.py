@@ -6,17 +6,17 @@ import math
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from fmi_helpers import Instance
+from fmi_helpers import BLOCKS, Instance
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR
-from supercav_cosim.model.blocks import ControllerBlock, FaultBlock, PlantBlock
-
-BLOCKS = {"SupercavitatingVehicle": PlantBlock, "AdaptiveFTCController": ControllerBlock,
-          "ActuatorFaultInjector": FaultBlock}
 PARAMS = {"SupercavitatingVehicle": {"theta0": -0.0174533, "w0": 3.0, "q0": 0.0174533, "substeps": 2},
           "AdaptiveFTCController": {"reference.z": -1.0, "boundary_layer": 0.01},
           "ActuatorFaultInjector": {"fin.u_max": 0.5, "fin.rate_limit.rate": 3.0, "cavitator.stuck.enabled": True,
                                     "cavitator.stuck.onset": 0.02, "fin.bias.enabled": True,
-                                    "fin.bias.offset": 0.001}}
+                                    "fin.bias.offset": 0.001},
+          "SensorFaultInjector": {"z.bias.enabled": True, "z.bias.offset": 0.1, "w.drift.enabled": True,
+                                  "w.drift.rate": 0.01, "theta.noise.enabled": True, "theta.noise.std": 0.001,
+                                  "q.freeze.enabled": True, "q.freeze.onset": 0.02}}
+assert set(PARAMS) == set(BLOCKS), "every FMU of the loop needs its parameters here"
 
 
 def _inputs(block, k):

@@ -13,10 +13,11 @@ from pathlib import Path
 import pytest
 
 from supercav_cosim.catalog import shipped
+from supercav_cosim.loop_description import LOOP
 from supercav_cosim.report import wrapped_title
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = ("SupercavitatingVehicle", "AdaptiveFTCController", "ActuatorFaultInjector")
+MODELS = LOOP.models
 
 
 def _tracked() -> list[str]:

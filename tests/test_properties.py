@@ -14,7 +14,9 @@ from hypothesis import strategies as st
 
 from supercav_cosim import run
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
-from supercav_cosim.model.blocks import ControllerBlock, FaultBlock, PlantBlock
+from fmi_helpers import BLOCKS
+from supercav_cosim.loop_description import LOOP
+from supercav_cosim.model.blocks import ControllerBlock
 
 ROOT = Path(__file__).resolve().parents[1]
 settings.register_profile("suite", max_examples=40, deadline=None,
@@ -26,9 +28,8 @@ settings.load_profile(os.environ.get("SUPERCAV_HYPOTHESIS_PROFILE", "suite"))
 # ---------------------------------------------------------------------------------------------
 # (a) scenario files
 # ---------------------------------------------------------------------------------------------
-SECTIONS = {"plant": PlantBlock.PARAMETERS, "controller": [s for s in ControllerBlock.PARAMETERS
-                                                           if not s.name.startswith(("reference.", "law"))],
-            "faults": FaultBlock.PARAMETERS,
+SECTIONS = {**{c.section: c.block.PARAMETERS for c in LOOP.components if c.block is not ControllerBlock},
+            "controller": [s for s in ControllerBlock.PARAMETERS if not s.name.startswith(("reference.", "law"))],
             "reference": [s for s in ControllerBlock.PARAMETERS if s.name.startswith("reference.")]}
 #: keys whose value sets the cost of a run: only invalid values are generated for them
 COSTLY = {"simulation.stop", "simulation.step", "plant.substeps"}
@@ -110,8 +111,6 @@ def test_a_generated_scenario_runs_or_gives_one_line_and_exit_2(tmp_path_factory
 # ---------------------------------------------------------------------------------------------
 # (b) FMI call sequences in the C host
 # ---------------------------------------------------------------------------------------------
-BLOCKS = {"SupercavitatingVehicle": PlantBlock, "AdaptiveFTCController": ControllerBlock,
-          "ActuatorFaultInjector": FaultBlock}
 VALUES = st.one_of(st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, 0.0, -0.0, 1.0, -1.0]),
                    st.floats(-10.0, 10.0, allow_nan=False))
 

@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 
-from supercav_cosim.model.blocks import ControllerBlock, FaultBlock, PlantBlock
+from fmi_helpers import MODELS
+from supercav_cosim.model.blocks import ControllerBlock, FaultBlock, PlantBlock, SensorBlock
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = ["SupercavitatingVehicle", "AdaptiveFTCController", "ActuatorFaultInjector"]
-#: per FMU: its block, Real parameters and inputs set in the C host, the outputs compared
+#: per FMU: its block, parameters (Real, Integer, Boolean) and inputs set in the hosts, the outputs compared
 CASES = {
     "SupercavitatingVehicle": (PlantBlock, {"theta0": -0.0174533, "w0": 3.0, "q0": 0.0174533},
                                {"delta_f": 0.02, "delta_c": -0.01}),
@@ -26,7 +26,12 @@ CASES = {
                               {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02}),
     "ActuatorFaultInjector": (FaultBlock, {"fin.u_max": 0.2, "cavitator.rate_limit.rate": 0.5},
                               {"delta_f_cmd": 0.5, "delta_c_cmd": -0.3}),
+    "SensorFaultInjector": (SensorBlock, {"z.bias.enabled": True, "z.bias.offset": 0.1, "theta.noise.enabled": True,
+                                          "theta.noise.std": 0.001, "theta.noise.seed": 7, "q.freeze.enabled": True,
+                                          "q.freeze.onset": 5.0},
+                            {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02}),
 }
+assert set(CASES) == set(MODELS), "every FMU of the loop needs its case here"
 STEPS, H = 2000, 0.01   # 20 s
 
 
@@ -86,7 +91,9 @@ def test_fmu_runs_where_no_python_is_installed(fmus, model, tmp_path):
     md = read_model_description(str(fmus[model]))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     block_cls, params, inputs = CASES[model]
-    init_sets = [c for name, v in params.items() for c in ("set", vr[name], repr(v))]
+    setter = {bool: "setb", int: "seti", float: "set"}
+    init_sets = [c for name, v in params.items()
+                 for c in (setter[block_cls.table()[name].kind], vr[name], repr(int(v) if isinstance(v, bool) else v))]
     commands = ["instantiate", "x"] + init_sets + ["init", "0"]
     commands += [c for name, v in inputs.items() for c in ("set", vr[name], repr(v))]
     outputs = [s.name for s in block_cls.OUTPUTS if s.kind is float]
@@ -162,7 +169,8 @@ def test_fmus_load_in_fmpy_in_a_python_of_another_minor_version(fmus, tmp_path):
         "    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(c['fmu'], tempfile.mkdtemp()),",
         "                  modelIdentifier=model, instanceName='x')",
         "    f.instantiate(); f.setupExperiment(startTime=0.0); f.enterInitializationMode()",
-        "    f.setReal([vr[n] for n in c['params']], list(c['params'].values()))",
+        "    for n, v in c['params'].items():",
+        "        {bool: f.setBoolean, int: f.setInteger, float: f.setReal}[type(v)]([vr[n]], [v])",
         "    f.exitInitializationMode()",
         "    f.setReal([vr[n] for n in c['inputs']], list(c['inputs'].values()))",
         "    t = 0.0",

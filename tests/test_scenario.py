@@ -36,7 +36,7 @@ def test_every_shipped_scenario_loads():
 
 def test_plant_and_controller_parameters_are_separate(tmp_path):
     s = load_scenario(write(tmp_path, GOOD + "[controller.nominal]\nsigma = 0.031\n"))
-    assert s.plant.vehicle.sigma == 0.03
+    assert s.config("plant").vehicle.sigma == 0.03
     assert s.controller("ftc").model.vehicle.sigma == 0.031
     assert s.component_parameters("backstepping")["controller"]["law"] == 1
     assert s.component_parameters("ftc")["controller"]["nominal.sigma"] == 0.031
@@ -88,7 +88,7 @@ def test_not_toml(tmp_path):
 def test_set_override(tmp_path):
     p = write(tmp_path, GOOD)
     s = load_scenario(p, ["plant.sigma=0.031", "simulation.step=0.005", "reference.kind=sine"])
-    assert s.plant.vehicle.sigma == 0.031 and s.step == 0.005 and s.controller("ftc").reference.kind == "sine"
+    assert s.config("plant").vehicle.sigma == 0.031 and s.step == 0.005 and s.controller("ftc").reference.kind == "sine"
     with pytest.raises(ScenarioError) as e:
         load_scenario(p, ["plant.V=-3"])
     assert "--set plant.V=-3" in str(e.value) and "plant.V" in str(e.value)

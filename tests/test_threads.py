@@ -7,10 +7,14 @@ from pathlib import Path
 import pytest
 from fmpy import extract, read_model_description
 
+from fmi_helpers import MODELS
+
 ROOT = Path(__file__).resolve().parents[1]
 INPUTS = {"SupercavitatingVehicle": {"delta_f": 0.02, "delta_c": -0.01},
           "AdaptiveFTCController": {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02},
-          "ActuatorFaultInjector": {"delta_f_cmd": 0.5, "delta_c_cmd": -0.3}}
+          "ActuatorFaultInjector": {"delta_f_cmd": 0.5, "delta_c_cmd": -0.3},
+          "SensorFaultInjector": {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02}}
+assert set(INPUTS) == set(MODELS), "every FMU of the loop needs its inputs here"
 
 
 @pytest.fixture(scope="module")

@@ -174,9 +174,38 @@ ACTUATOR_SPECS: list[ParameterSpec] = (
     ])
 )
 
+
+# ---- the sensor block (beyond the paper; docs/MODEL.md, "Sensor faults") ----------------------------
+#: the measured signals of the sensor block, in the order of its inputs and outputs, with their units
+SENSOR_SIGNALS = {"z": "m", "theta": "rad", "w": "m/s", "q": "rad/s"}
+#: the units of a drift rate of each signal
+_DRIFT_UNITS = {"m": "m/s", "rad": "rad/s", "m/s": "m/s2", "rad/s": "rad/s2", "1": "1/s"}
+
+
+def sensor_fault_specs(unit: str) -> list[ParameterSpec]:
+    """The faults of one measured signal whose unit is ``unit`` (model/sensors.py), in the order applied."""
+    return (
+        prefixed("scale", _window_specs("scale fault: measured = factor * true")
+                 + [ParameterSpec("factor", float, 1.0, "Scale factor of the measured value", "1")])
+        + prefixed("bias", _window_specs("sensor bias: measured += offset + amplitude sin(omega t + phase)")
+                   + _oscillation_specs("sensor bias", unit, 0.0))
+        + prefixed("drift", _window_specs("sensor drift: measured += rate (t - onset)")
+                   + [ParameterSpec("rate", float, 0.0, "Drift rate of the measured value", _DRIFT_UNITS[unit])])
+        + prefixed("noise", _window_specs("sensor noise: measured += std n, n standard normal, reproducible "
+                                          "from seed")
+                   + [ParameterSpec("std", float, 0.0, "Standard deviation of the Gaussian noise", unit, min=0.0),
+                      ParameterSpec("seed", int, 0, "Seed of the noise sequence: the same seed gives the same draws "
+                                    "in every engine and importer", min=0, max=2147483647)])
+        + prefixed("freeze", _window_specs("frozen sensor: the measured value holds the value it had at onset"))
+    )
+
+
+#: one signal's faults with a neutral unit (the defaults of :class:`~.sensors.SignalFaults`)
+SENSOR_FAULT_SPECS: list[ParameterSpec] = sensor_fault_specs("1")
+
 _TABLES = {id(specs): spec_table(specs) for specs in
            (VEHICLE_SPECS, PLANT_OPTION_SPECS, ENVELOPE_SPECS, GAIN_SPECS, LIMIT_SPECS, NOMINAL_OPTION_SPECS, REFERENCE_SPECS, WINDOW_SPECS,
-            OSCILLATION_SPECS, ACTUATOR_SPECS)}
+            OSCILLATION_SPECS, ACTUATOR_SPECS, SENSOR_FAULT_SPECS)}
 
 
 def default(specs: list[ParameterSpec], name: str) -> Any:
@@ -188,3 +217,4 @@ def default(specs: list[ParameterSpec], name: str) -> Any:
 def default_field(specs: list[ParameterSpec], name: str) -> Any:
     """A dataclass field whose default is the declared default of ``name`` in ``specs``."""
     return field(default=default(specs, name))
+

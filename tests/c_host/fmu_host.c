@@ -7,6 +7,7 @@
  *   init T0                   setup experiment, enter + exit init -> "init STATUS"
  *   set VR VALUE              fmi2SetReal (VALUE may be nan/inf)   -> "set VR STATUS"
  *   seti VR VALUE             fmi2SetInteger                      -> "seti VR STATUS"
+ *   setb VR 0|1               fmi2SetBoolean                      -> "setb VR STATUS"
  *   get VR                    fmi2GetReal                         -> "get VR STATUS VALUE"
  *   step N H                  N doSteps of size H from the current time -> "step STATUS T"
  *   reset                     fmi2Reset                           -> "reset STATUS"
@@ -48,7 +49,7 @@ int main(int argc, char **argv)
     printf("dlopen ok\n");
     LOAD(fmi2Instantiate) LOAD(fmi2FreeInstance) LOAD(fmi2SetupExperiment) LOAD(fmi2EnterInitializationMode)
     LOAD(fmi2ExitInitializationMode) LOAD(fmi2SetReal) LOAD(fmi2GetReal) LOAD(fmi2SetInteger) LOAD(fmi2DoStep)
-    LOAD(fmi2Reset) LOAD(fmi2SetDebugLogging)
+    LOAD(fmi2Reset) LOAD(fmi2SetDebugLogging) LOAD(fmi2SetBoolean)
     snprintf(uri, sizeof uri, "file://%s/resources", argv[1]);
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     fmi2Component c = NULL;
@@ -75,6 +76,10 @@ int main(int argc, char **argv)
             fmi2ValueReference vr = (fmi2ValueReference)atoi(argv[++i]);
             fmi2Integer v = atoi(argv[++i]);
             printf("seti %u %d\n", vr, fmi2SetInteger(c, &vr, 1, &v));
+        } else if (!strcmp(cmd, "setb")) {
+            fmi2ValueReference vr = (fmi2ValueReference)atoi(argv[++i]);
+            fmi2Boolean v = atoi(argv[++i]) != 0;
+            printf("setb %u %d\n", vr, fmi2SetBoolean(c, &vr, 1, &v));
         } else if (!strcmp(cmd, "get")) {
             fmi2ValueReference vr = (fmi2ValueReference)atoi(argv[++i]);
             double v = NAN;
