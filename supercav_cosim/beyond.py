@@ -205,13 +205,7 @@ def sensor_campaign_rows(folder: Path) -> tuple[list[str], list[str]]:
         return [f"| (no campaign results in {folder}) | | | | | |"], []
     rows = list(csv.DictReader(path.open()))
     noise = "sensors.theta.noise.std"
-    grid = [r for r in rows if not r.get(noise)]
-    counts = []
-    for law in LAWS:
-        n, ok, div, _ = law_counts(grid, law)
-        if n:
-            lo, hi = wilson(ok, n)
-            counts.append(f"| {LAW_NAME[law]} | {n} | {ok} | {ok / n:.3f} | {lo:.3f}-{hi:.3f} | {div} |")
+    counts = law_rate_rows([r for r in rows if not r.get(noise)])
     sweep = []
     for std in dict.fromkeys(r[noise] for r in rows if r.get(noise)):
         cells = []
@@ -245,11 +239,8 @@ def sensor_grid_findings(folder: Path) -> list[str]:
     return ["The true depth error is the bias: " + " ".join(out)]
 
 
-def campaign_rows(folder: Path) -> list[str]:
-    path = folder / "cases.csv"
-    if not path.is_file():
-        return [f"| (no campaign results in {folder}) | | | |"]
-    rows = list(csv.DictReader(path.open()))
+def law_rate_rows(rows: list[dict]) -> list[str]:
+    """Per law of the campaign rows: cases, successes, rate, its Wilson 95 % interval, divergences."""
     out = []
     for law in LAWS:
         n, ok, div, _ = law_counts(rows, law)
@@ -257,6 +248,13 @@ def campaign_rows(folder: Path) -> list[str]:
             lo, hi = wilson(ok, n)
             out.append(f"| {LAW_NAME[law]} | {n} | {ok} | {ok / n:.3f} | {lo:.3f}-{hi:.3f} | {div} |")
     return out
+
+
+def campaign_rows(folder: Path) -> list[str]:
+    path = folder / "cases.csv"
+    if not path.is_file():
+        return [f"| (no campaign results in {folder}) | | | |"]
+    return law_rate_rows(list(csv.DictReader(path.open())))
 
 
 def failed_cases(folder: Path) -> list[str]:
