@@ -146,6 +146,28 @@ def other_scenario_rows(name: str = "mismatch_stuck_fin") -> list[str]:
     return [f"| {LAW_NAME[law]} | {_fmt(case_error(name, law, [], 8.0))} |" for law in s.laws]
 
 
+def trim_lines(out: Path) -> list[str]:
+    """The feasibility map of level flight with a locked actuator on limits_step_faults (python -m
+    supercav_cosim.trim): its ranges, a table every 5 deg, the figure."""
+    from .trim import feasibility_map, feasible_ranges, plot_map, table_rows
+    s = load_scenario(LIMITS_SCENARIO)
+    fmap = feasibility_map(s, 1.0)
+    plot_map(fmap, s, out / "beyond" / "trim_feasibility.png")
+    ranges = {locked: ", ".join(f"{math.degrees(a):g} to {math.degrees(b):g} deg" for a, b in feasible_ranges(pts))
+              or "none" for locked, pts in fmap.items()}
+    return [
+        f"With the fin locked, level flight can be held for lock angles {ranges['fin']}; with the cavitator "
+        f"locked, for {ranges['cavitator']} (1 deg steps over each actuator's range, the other within its "
+        "limit). The table every 5 deg:",
+        "",
+        "| locked | angle [deg] | feasible | theta [deg] | free deflection [deg] | tail on the wall | why not |",
+        "|---|---|---|---|---|---|---|",
+        *table_rows(fmap, 5.0),
+        "",
+        "![trim feasibility](beyond/trim_feasibility.png)",
+    ]
+
+
 def sensor_rows() -> tuple[list[str], dict]:
     """The three laws on sensor_faults, and with each of its two sensor faults alone: a table row each (outcome,
     the true and the measured depth at the end, max |z - z_d| of the true and of the measured depth over
@@ -291,6 +313,7 @@ def write_beyond(out: Path, campaign: Path) -> Path:
     heatmap = campaign / "heatmap.png"
     sensor_counts, sensor_sweep = sensor_campaign_rows(campaign.parent / "sensor_grid")
     sensor_table, sensor_found = sensor_rows()
+    trims = trim_lines(out)
     lines = [
         "# Beyond the paper: a fault-tolerant controller that works with real actuators",
         "",
@@ -432,6 +455,21 @@ def write_beyond(out: Path, campaign: Path) -> Path:
         "Gains tuned for limits are high gains: with no limit at all their first command is many radians, and "
         "the vehicle leaves the envelope within the first steps of the step scenario. A controller tuned for "
         "limited actuators is meant to be given its limits; they are its parameters.",
+        "",
+        "## Trim feasibility with a locked actuator",
+        "",
+        "Whether level flight can be held at all when one actuator locks (`python -m supercav_cosim.trim`, "
+        "`supercav_cosim/model/trim.py`): q = 0, z' = 0 (so w = V tan(theta)) and w' = q' = 0 in (1)-(4), the locked "
+        "actuator at its angle, the pitch and the other deflection unknown, the other actuator within its limit "
+        "and the state within the model's envelope. The cavitator makes no pitch moment (Eq 8), so with the fin "
+        "locked the moment balance alone fixes the pitch, and the cavitator can only hold the force balance at "
+        "that pitch; with the cavitator locked, the force balance is almost flat in the pitch while the tail is "
+        "inside the cavity, and away from the one angle that trims there (about -1.84 deg, the nominal trim) "
+        "level flight is held with the tail planing on the cavity wall (Eqs 9, 13), which the paper's reading of "
+        "the planing force permits. The trims are those of the plant model; the pitch cannot be controlled while "
+        "the fin is locked, whatever the law.",
+        "",
+        *trims,
         "",
         "## Sensor faults",
         "",

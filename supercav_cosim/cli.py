@@ -1,6 +1,6 @@
 """The ``supercav-cosim`` console script: one subcommand per command module.
 
-    supercav-cosim build|run|campaign|report|tuning|beyond [options]
+    supercav-cosim build|run|campaign|report|tuning|beyond|trim [options]
 
 ``supercav-cosim run ...`` is ``python -m supercav_cosim.run ...`` (same options, same exit status); the
 modules stay the entry points that scripts name.
@@ -18,6 +18,7 @@ COMMANDS = {
     "report": "the paper's figures and docs/REPRODUCTION.md",
     "tuning": "tune ftc_constrained's gains; --robustness",
     "beyond": "docs/BEYOND.md: the laws under actuator limits",
+    "trim": "level-flight trims with one actuator locked: the feasibility map",
 }
 
 
