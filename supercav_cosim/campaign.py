@@ -372,6 +372,11 @@ def _flatten(law_metrics: Mapping[str, Any]) -> dict[str, Any]:
             row[f"{key}.{s}"] = v
     for s, v in law_metrics.get("max_abs_error_run", {}).items():  # max_abs_error.z: the whole run
         row[f"max_abs_error.{s}"] = v
+    for column, quality in (law_metrics.get("commands") or {}).items():  # total_variation[0,2].controller.delta_f_cmd
+        for w in [None] + quality["windows"]:
+            q, where = (quality, "") if w is None else (w, f"[{w['window'][0]:g},{w['window'][1]:g}]")
+            for key in ("total_variation", "time_at_rate_limit", "time_at_magnitude_limit"):
+                row[f"{key}{where}.{column}"] = q[key]
     for w in law_metrics.get("max_abs_error", []):
         for s in SIGNALS:
             row[f"max_abs_error[{w['window'][0]:g},{w['window'][1]:g}].{s}"] = w.get(s)

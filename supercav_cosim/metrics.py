@@ -1,4 +1,5 @@
-"""metrics.json: tracking errors against the reference, their windows, IAE, peaks and recovery times.
+"""metrics.json: tracking errors against the reference, their windows, IAE, peaks and recovery times, and the
+commands' transient quality (total variation, time at the actuators' rate and magnitude limits).
 
 Errors are x - x_d for z, theta, w, q at every row of a result, the reference evaluated at the row's own
 time by the controller's own reference generator.
@@ -24,6 +25,24 @@ def window_max(t: np.ndarray, e: np.ndarray, t0: float, t1: float) -> float | No
     """max |e| over the rows with t0 <= t <= t1 (1e-12 s of slack); None when there is none."""
     sel = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
     return float(np.max(np.abs(e[sel]))) if sel.any() else None
+
+
+#: the commands whose transient quality is measured, with the actuator each drives
+COMMANDS = {"controller.delta_f_cmd": "fin", "controller.delta_c_cmd": "cavitator"}
+#: a command within this fraction of a limit is at the limit
+LIMIT_SLACK = 1e-9
+
+
+def command_quality(t: np.ndarray, u: np.ndarray, u_max: float, rate: float, t0: float, t1: float) -> dict:
+    """Of a sampled command u (row k held over [t_k, t_k+1)), over the samples of [t0, t1]: its total variation
+    sum |u_k+1 - u_k| (rad), the time it spends at the magnitude limit |u_k| >= u_max (s) and the time it moves
+    at the rate limit |u_k+1 - u_k| / (t_k+1 - t_k) >= rate (s); limits of inf are never reached."""
+    k = np.nonzero((t[:-1] >= t0 - 1e-12) & (t[1:] <= t1 + 1e-12))[0]  # the steps [t_k, t_k+1] in the window
+    du, h = np.abs(u[k + 1] - u[k]), t[k + 1] - t[k]
+    at_magnitude = np.abs(u[k]) >= u_max * (1.0 - LIMIT_SLACK) if np.isfinite(u_max) else np.zeros(len(k), bool)
+    at_rate = du >= rate * h * (1.0 - LIMIT_SLACK) if np.isfinite(rate) else np.zeros(len(k), bool)
+    return {"total_variation": float(np.sum(du)), "time_at_magnitude_limit": float(np.sum(h[at_magnitude])),
+            "time_at_rate_limit": float(np.sum(h[at_rate]))}
 
 
 def recovery_time(t: np.ndarray, e: np.ndarray, onset: float, tol: float) -> float | None:
@@ -55,6 +74,7 @@ def law_metrics(traj: Trajectory, scenario: Scenario, law: str) -> dict[str, Any
         "max_abs_error_run": {s: float(np.max(np.abs(e))) for s, e in errors.items()},  # the whole run
         "peak_deflection": {c: float(np.max(np.abs(traj[c]))) for c in
                             ("controller.delta_f_cmd", "controller.delta_c_cmd", "faults.delta_f", "faults.delta_c")},
+        "commands": _commands(traj, scenario, [(scenario.start, scenario.stop)] + windows),
         "fault_onset": onset,
         "fault_onsets": scenario.fault_onsets,  # scenario key of each fault -> its onset
         "recovery_time": None,
@@ -64,4 +84,16 @@ def law_metrics(traj: Trajectory, scenario: Scenario, law: str) -> dict[str, Any
     if onset is not None:
         out["recovery_time"] = {s: recovery_time(t, e, onset, scenario.metrics.tolerance[s])
                                 for s, e in errors.items()}
+    return out
+
+
+def _commands(traj: Trajectory, scenario: Scenario, windows: list[tuple[float, float]]) -> dict:
+    """Per command: its quality over the whole run, and over each window (``windows``, the first the run)."""
+    faults = scenario.config("faults")
+    out = {}
+    for column, actuator in COMMANDS.items():
+        limits = getattr(faults, actuator)
+        run, *rest = [command_quality(traj.time, traj[column], limits.u_max, limits.rate, w0, w1)
+                      for w0, w1 in windows]
+        out[column] = {**run, "windows": [{"window": [w0, w1], **q} for (w0, w1), q in zip(windows[1:], rest)]}
     return out
