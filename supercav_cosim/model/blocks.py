@@ -21,14 +21,13 @@ model) once; the result is the same as evaluating it twice.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Mapping
 
 from .control import (ActuatorLimits, ControlGains, ControlSample, FilterMemory, adaptive_ftc_control,
                       adaptive_gain, advance_adaptation, advance_filter_memory, backstepping_control,
                       constrained_ftc_control)
-from .faults import ActuatorFaults, ActuatorState, actuator_output
+from .faults import ActuatorFaults, ActuatorState, actuator_output, window_times
 from .nominal import NominalModel
 from .parameters import (ACTUATOR_SPECS, ACTUATORS, ENVELOPE_SPECS, GAIN_SPECS, LIMIT_SPECS, NOMINAL_OPTION_SPECS,
                          PLANT_OPTION_SPECS, REFERENCE_SPECS, VEHICLE_SPECS)
@@ -327,12 +326,7 @@ class FaultConfig:
 
     def event_times(self) -> list[float]:
         """Onset and end times of every enabled fault: the master puts a communication point on each."""
-        times = []
-        for f in (self.fin, self.cavitator):
-            for w in f.windows():
-                if w.enabled:
-                    times += [w.onset] + ([w.end] if w.end < math.inf else [])
-        return sorted(set(times))
+        return window_times(w for f in (self.fin, self.cavitator) for w in f.windows())
 
     def fault_onsets(self, start: float) -> dict[str, float]:
         """``actuator.fault`` -> onset of every fault of either actuator
@@ -415,12 +409,7 @@ class SensorConfig:
 
     def event_times(self) -> list[float]:
         """Onset and end times of every enabled sensor fault: the master puts a communication point on each."""
-        times = []
-        for f in self.signals:
-            for w in f.windows().values():
-                if w.enabled:
-                    times += [w.onset] + ([w.end] if w.end < math.inf else [])
-        return sorted(set(times))
+        return window_times(w for f in self.signals for w in f.windows().values())
 
     def fault_onsets(self, start: float) -> dict[str, float]:
         """``signal.fault`` -> onset of every enabled sensor fault."""

@@ -40,6 +40,16 @@ class Window:
         return self.enabled and self.onset - TIME_TOLERANCE <= t < self.end - TIME_TOLERANCE
 
 
+def window_times(windows) -> list[float]:
+    """The onsets and finite ends of the enabled windows, sorted, once each: the master puts a communication
+    point on each."""
+    times = set()
+    for w in windows:
+        if w.enabled:
+            times |= {w.onset} | ({w.end} if w.end < math.inf else set())
+    return sorted(times)
+
+
 @dataclass(frozen=True)
 class Oscillation:
     """offset + amplitude f(omega t + phase)."""
