@@ -1,5 +1,6 @@
-"""FMU slave: the adaptive fault-tolerant controller (23)+(31)+(32), conventional backstepping (23)+(25), or the
-constrained FTC (beyond the paper, docs/MODEL.md)."""
+"""FMU slave: the adaptive fault-tolerant controller (23)+(31)+(32), conventional backstepping (23)+(25), the
+constrained FTC, or the active FTC with detection and isolation of a locked actuator (beyond the paper,
+docs/MODEL.md)."""
 # pythonfmu finds the slave by the literal "class X(Fmi2Slave):", so the project's base is imported under that name.
 from supercav_cosim.fmi.slave import BlockSlave as Fmi2Slave
 from supercav_cosim.model.blocks import ControllerBlock
@@ -11,6 +12,7 @@ class AdaptiveFTCController(Fmi2Slave):
 
     description = ("Adaptive fault-tolerant backstepping controller (Eqs 23, 31, 32), conventional backstepping "
                    "(Eqs 23, 25), or the adaptive FTC with its command kept within the actuator limits by a command "
-                   "filter (law 2, beyond the paper) for the supercavitating vehicle; zero-order hold of the command "
-                   "over each step")
+                   "filter (law 2, beyond the paper), or that law with detection and isolation of a locked actuator "
+                   "from the servos' reported positions and reconfiguration to the other actuator (law 3, beyond the "
+                   "paper) for the supercavitating vehicle; zero-order hold of the command over each step")
     block = ControllerBlock

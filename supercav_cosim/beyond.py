@@ -23,18 +23,22 @@ from pathlib import Path
 
 import numpy as np
 
-from .campaign import law_counts, wilson
+from .campaign import lock_lines, law_counts, wilson
 from .loop import Diverged, simulate
-from .metrics import tracking_errors, window_max
+from .metrics import command_quality, tracking_errors, window_max
 from .project import DOCS_DIR
 from .report import _plt, scenario_figure
 from .scenario import load_scenario
-from .tuning import ROBUSTNESS_GAINS, SCENARIO_BOUND, TUNING_CASES, case_error, robustness
+from .tuning import (ACTIVE_ROBUSTNESS, LOCK_CASE, ROBUSTNESS_GAINS, SCENARIO_BOUND, TUNING_CASES, case_error,
+                     robustness)
 
 LIMITS_SCENARIO = "limits_step_faults"
 SENSOR_SCENARIO = "sensor_faults"
 LAWS = ("ftc", "backstepping", "ftc_constrained")
-LAW_NAME = {"ftc": "paper FTC, retuned", "backstepping": "backstepping (25)", "ftc_constrained": "ftc_constrained"}
+#: the laws of limits_step_faults and its campaigns: those, and ftc_active
+LIMITS_LAWS = LAWS + ("ftc_active",)
+LAW_NAME = {"ftc": "paper FTC, retuned", "backstepping": "backstepping (25)", "ftc_constrained": "ftc_constrained",
+            "ftc_active": "ftc_active"}
 #: the hand-retuned paper FTC's neighbours that lose the vehicle (the issue's cliffs)
 CLIFFS = [["kappa2_1=6.0", "kappa2_2=6.0"],
           ["kappa1_1=4.0", "kappa1_2=4.0", "kappa2_1=8.0", "kappa2_2=8.0"],
@@ -54,11 +58,12 @@ def _fmt(err: float) -> str:
     return "left the envelope" if err == math.inf else f"{err:.2e} m"
 
 
-def limits_table(out: Path) -> tuple[list[str], dict[str, float]]:
-    """The three laws on limits_step_faults: a table row each and max |e_z| over 8-20 s by law; the two figures."""
+def limits_table(out: Path) -> tuple[list[str], dict[str, float], dict]:
+    """The laws on limits_step_faults: a table row each, max |e_z| over 8-20 s by law and the runs; the two
+    figures."""
     s = load_scenario(LIMITS_SCENARIO)
     runs, rows, errors = {}, [], {}
-    for law in LAWS:
+    for law in LIMITS_LAWS:
         tr, div = _run(s, law)
         runs[law] = tr
         err = window_max(tr.time, tracking_errors(tr, s, law)["z"], SCENARIO_BOUND[0], s.stop) if div is None \
@@ -87,12 +92,109 @@ def limits_table(out: Path) -> tuple[list[str], dict[str, float]]:
     ax.set_ylabel("|z - z_d| [m]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
-    ax.set_title("limits_step_faults: depth error of the three laws (fin +-25 deg, cavitator +-15 deg, 200 deg/s)",
+    ax.set_title("limits_step_faults: depth error of each law (fin +-25 deg, cavitator +-15 deg, 200 deg/s)",
                  fontsize=9)
     fig.tight_layout()
     fig.savefig(out / "beyond" / "limits_depth_error.png", dpi=90)
     plt.close(fig)
-    return rows, errors
+    return rows, errors, runs
+
+
+def transient_rows(runs: dict) -> list[str]:
+    """The fin command's transient quality over the step's first 2 s and the depth error over 8-20 s on
+    limits_step_faults: each law, and ftc_constrained without its prefilter (as it was before it)."""
+    s = load_scenario(LIMITS_SCENARIO)
+    fin = s.config("faults").fin
+    without = load_scenario(LIMITS_SCENARIO, ["controller.ftc_constrained.prefilter_bandwidth=inf"])
+    cases = [(LAW_NAME[law], runs[law], s, law) for law in LIMITS_LAWS]
+    cases.insert(2, ("ftc_constrained without the prefilter", _run(without, "ftc_constrained")[0], without,
+                     "ftc_constrained"))
+    rows = []
+    for name, tr, sc, law in cases:
+        q = command_quality(tr.time, tr["controller.delta_f_cmd"], fin.u_max, fin.rate, 0.0, 2.0)
+        err = window_max(tr.time, tracking_errors(tr, sc, law)["z"], SCENARIO_BOUND[0], sc.stop)
+        rows.append(f"| {name} | {q['total_variation']:.3f} | {q['time_at_rate_limit']:.3f} | "
+                    f"{q['time_at_magnitude_limit']:.3f} | {err:.4f} |")
+    return rows
+
+
+def active_robustness_rows() -> tuple[list[str], bool]:
+    """ftc_active: each gain, threshold and weight -50 % / +50 %, on limits_step_faults and on the lock case."""
+    plain = {(n, f): e for n, f, e in robustness(LIMITS_SCENARIO, "ftc_active", names=ACTIVE_ROBUSTNESS)}
+    lock = {(n, f): e for n, f, e in robustness(LIMITS_SCENARIO, "ftc_active", names=ACTIVE_ROBUSTNESS,
+                                                 overrides=LOCK_CASE)}
+    keys = sorted(plain, key=lambda k: (ACTIVE_ROBUSTNESS.index(k[0]), k[1]))
+    rows = [f"| {n} x {f:g} | {_fmt(plain[(n, f)])} | {_fmt(lock[(n, f)])} |" for n, f in keys]
+    return rows, all(e < math.inf for e in [*plain.values(), *lock.values()])
+
+
+def campaign_lines(folder: Path) -> list[str]:
+    """A campaign's success table and, when it has locks, its lines over the feasible cases and the monitor's
+    (campaign.py), from its cases.csv."""
+    path = folder / "cases.csv"
+    if not path.is_file():
+        return [f"(no campaign results in {folder})"]
+    rows = list(csv.DictReader(path.open()))
+    laws = [law for law in LIMITS_LAWS if any(r["law"] == law for r in rows)]
+    return (["| law | cases | successes | rate | 95 % interval | diverged |", "|---|---|---|---|---|---|",
+             *law_rate_rows(rows)] + lock_lines(rows, laws))
+
+
+def mixed_breakdown(folder: Path, slow: float = math.radians(100.0)) -> list[str]:
+    """The mixed Monte Carlo per class of draw: which actuators are locked, and whether the fin is slower than
+    ``slow`` (rad/s); successes of each law."""
+    path = folder / "cases.csv"
+    if not path.is_file():
+        return []
+    rows = list(csv.DictReader(path.open()))
+
+    def kind(r):
+        locked = [a for a in ("fin", "cavitator") if r[f"faults.{a}.stuck.enabled"] == "true"]
+        speed = "fin below 100 deg/s" if float(r["faults.fin.rate_limit.rate"]) < slow else "fin 100-200 deg/s"
+        return f"{' and '.join(locked) + ' locked' if locked else 'no lock'}, {speed}"
+
+    laws = [law for law in LIMITS_LAWS if any(r["law"] == law for r in rows)]
+    kinds = sorted(dict.fromkeys(kind(r) for r in rows))
+    out = ["| draws | cases | " + " | ".join(f"{LAW_NAME[law]} successes" for law in laws) + " |",
+           "|---|---|" + "---|" * len(laws)]
+    for k in kinds:
+        cells = [str(sum(r["success"] == "true" for r in rows if r["law"] == law and kind(r) == k)) for law in laws]
+        out.append(f"| {k} | {sum(1 for r in rows if r['law'] == laws[0] and kind(r) == k)} | " + " | ".join(cells)
+                   + " |")
+    return out
+
+
+def lock_breakdown(folder: Path) -> list[str]:
+    """The lock campaign per kind of lock: successes of each law over the feasible cases of each."""
+    path = folder / "cases.csv"
+    if not path.is_file():
+        return []
+    rows = list(csv.DictReader(path.open()))
+
+    def kind(r):
+        a = "fin" if r.get("lock.fin.onset") else "cavitator"
+        how = "held at its position at the onset" if r.get(f"faults.{a}.stuck.hold") == "true" else "at a given angle"
+        if how != "held at its position at the onset" and a == "fin":
+            how += " of 15 deg or more" if float(r["faults.fin.stuck.angle"]) >= math.radians(15.0) - 1e-3 else \
+                " below 15 deg"
+        ends = "permanent" if not r.get(f"lock.{a}.end") else "ending at 10 s"
+        return f"{a} {how}, {ends}"
+
+    kinds = list(dict.fromkeys(kind(r) for r in rows))
+    laws = [law for law in LIMITS_LAWS if any(r["law"] == law for r in rows)]
+    out = ["| lock | cases | feasible | " + " | ".join(f"{LAW_NAME[law]}: successes (of the feasible)"
+                                                   for law in laws) + " |", "|---|---|---|" + "---|" * len(laws)]
+    for k in kinds:
+        mine = [r for r in rows if kind(r) == k]
+        cells = []
+        for law in laws:
+            lr = [r for r in mine if r["law"] == law]
+            cells.append(f"{sum(r['success'] == 'true' for r in lr)} "
+                         f"({sum(r['success'] == 'true' for r in lr if r['feasible'] == 'true')})")
+        first = [r for r in mine if r["law"] == laws[0]]
+        out.append(f"| {k} | {len(first)} | {sum(r['feasible'] == 'true' for r in first)} | " + " | ".join(cells)
+                   + " |")
+    return out
 
 
 def cliff_rows(baseline_error: float) -> list[str]:
@@ -138,6 +240,22 @@ def paper_rows() -> list[str]:
                 case_error(path, "ftc_constrained", base, onset)]
         rows.append(f"| {name} | {_fmt(errs[0])} | {_fmt(errs[1])} ({errs[1] / errs[0]:.2f} x) | {_fmt(errs[2])} |")
     return rows
+
+
+def paper_false_isolations() -> str:
+    """ftc_active on the paper's three scenarios, with its tuned gains and the limits of limits_step_faults as its
+    design limits (as for ftc_constrained above): how often its monitor isolated an actuator (none is locked)."""
+    tuned = load_scenario(LIMITS_SCENARIO)
+    sets = [f"controller.ftc_active.{k}={v!r}" for k, v in tuned.law_values["ftc_constrained"].items()]
+    sets += [f"controller.{k}={v!r}" for k, v in tuned.controller_values.items() if k.startswith("limits.")]
+    counts = []
+    for name in ("paper_step_nominal",) + PAPER_FAULT_SCENARIOS:
+        s = load_scenario(name, sets + ['simulation.laws=["ftc_active"]'])
+        tr, _ = _run(s, "ftc_active")
+        flags = np.stack([tr["controller.fin_locked"], tr["controller.cavitator_locked"]]) > 0.5
+        counts.append(f"{name} {int(np.sum(flags[:, 1:] & ~flags[:, :-1]) + np.sum(flags[:, 0]))}")
+    return ("Isolations by ftc_active's monitor on the paper's scenarios (no actuator is locked; the tuned gains "
+            "with the limits of `limits_step_faults` as design limits): " + ", ".join(counts) + ".")
 
 
 def other_scenario_rows(name: str = "mismatch_stuck_fin") -> list[str]:
@@ -264,7 +382,7 @@ def sensor_grid_findings(folder: Path) -> list[str]:
 def law_rate_rows(rows: list[dict]) -> list[str]:
     """Per law of the campaign rows: cases, successes, rate, its Wilson 95 % interval, divergences."""
     out = []
-    for law in LAWS:
+    for law in LIMITS_LAWS:
         n, ok, div, _ = law_counts(rows, law)
         if n:
             lo, hi = wilson(ok, n)
@@ -303,7 +421,10 @@ def tuning_rows(path: Path, n: int = 8) -> list[str]:
 def write_beyond(out: Path, campaign: Path) -> Path:
     """Run everything and write ``out/BEYOND.md`` (module docstring)."""
     (out / "beyond").mkdir(parents=True, exist_ok=True)
-    table, errors = limits_table(out)
+    table, errors, runs = limits_table(out)
+    transient = transient_rows(runs)
+    active_robust, active_robust_ok = active_robustness_rows()
+    paper_isolations = paper_false_isolations()
     cliffs = cliff_rows(errors["ftc"])
     robust, robust_ok, baseline_lost = robustness_rows()
     paper = paper_rows()
@@ -470,6 +591,81 @@ def write_beyond(out: Path, campaign: Path) -> Path:
         "the fin is locked, whatever the law.",
         "",
         *trims,
+        "",
+        "## Locked actuators: `ftc_active`",
+        "",
+        "The campaigns above hold loss of effectiveness and bias, the fault classes `ftc_constrained` was tuned "
+        "on. A locked actuator is another class: the law keeps asking the locked one for what it cannot give, and "
+        "its mixing of the two actuators through C_bar^-1 then misleads the free one. `ftc_active` (law 3; "
+        "[MODEL.md](MODEL.md#active-ftc-beyond-the-paper-ftc_active)) is `ftc_constrained` with a monitor on the "
+        "servos' reported positions (the actuator block's `delta_f_pos`, `delta_c_pos`, fed back to the controller "
+        "by the loop description): a residual |position - previous command| above 0.5 deg with the position still "
+        "for 0.02 s isolates a lock, and the law flies on the other actuator with an LQR designed at the level "
+        "trim of the lock (model/trim.py), the cavitator's on the cavity's walls; it returns to the constrained "
+        "law when the locked actuator moves again. A servo that moves slower than believed is given its seen "
+        "rate. While nothing is locked or slow, `ftc_active` is `ftc_constrained`, to the bit "
+        "(`tests/test_active.py`).",
+        "",
+        "Both laws track the set-point through a reference prefilter (bandwidth 2 rad/s, "
+        "[MODEL.md](MODEL.md#reference-prefilter-beyond-the-paper)) that starts at the measured depth and vertical "
+        "speed. The fin command over the step's first 2 s on `limits_step_faults` (total variation = sum of "
+        "|u_k+1 - u_k|; metrics.json `commands`, cases.csv `total_variation[0,2].controller.delta_f_cmd`), and "
+        "max |z - z_d| over 8-20 s:",
+        "",
+        "| law | fin command total variation over 0-2 s [rad] | time at the rate limit [s] | time at the "
+        "magnitude limit [s] | max \\|z - z_d\\| over 8-20 s [m] |",
+        "|---|---|---|---|---|",
+        *transient,
+        "",
+        paper_isolations,
+        "",
+        "### The lock-in-place campaign",
+        "",
+        "`python -m supercav_cosim.campaign scenarios/campaigns/lock_in_place.toml --out docs/campaigns/lock_in_place "
+        "--engine monolithic`: on `limits_step_faults` (its faults (41), (42) from 5 s included), the fin locked at "
+        "0 to 25 deg or the cavitator at -15 to 15 deg, from 6 or 9 s, until 10 s or for good, and each held where "
+        "it is at the onset; 72 cases. A case is feasible when a level trim exists at the deflection the lock "
+        "leaves reaching the vehicle (Gamma_g and Gamma_d of (18) included) with the other actuator within its "
+        "limit (the feasibility map above). Success as above: no divergence and max |z - z_d| over 12-20 s at most "
+        "0.05 m.",
+        "",
+        *campaign_lines(campaign.parent / "lock_in_place"),
+        "",
+        "Per kind of lock:",
+        "",
+        *lock_breakdown(campaign.parent / "lock_in_place"),
+        "",
+        "What the physics leaves (MODEL.md, \"What it cannot do\"): with the fin locked the pitch cannot be "
+        "controlled, and a fin locked at 15 deg or more, feasible as a trim, throws the tail deeper into the cavity "
+        "wall than the envelope allows before the cavitator can catch it; with the cavitator locked the fin cannot "
+        "change the vertical speed inside the cavity, so the law rides the walls, and a cavitator held where it was "
+        "in steady flight sits at the balance that Gamma_g's oscillation moves it across, so the vehicle crosses "
+        "the cavity from wall to wall with a few centimetres of depth error.",
+        "",
+        "### A mixed out-of-distribution Monte Carlo",
+        "",
+        "`scenarios/campaigns/mixed_monte_carlo.toml` (100 draws, none used in the design): each actuator locked "
+        "with probability 1/4 (held or at a random angle, from 6-11 s; the fin's permanent or until 14 s), a fin "
+        "bias step at 5 s (sd 0.57 deg), a fin 50-200 deg/s while the laws believe 200, the plant +-10 % off the "
+        "controller's model in sigma, C_x0, n and m, and a set-point depth of -2 to 0 m:",
+        "",
+        *campaign_lines(campaign.parent / "mixed_monte_carlo"),
+        "",
+        "Per class of draw (each with the bias, the mismatch and the depth drawn as above):",
+        "",
+        *mixed_breakdown(campaign.parent / "mixed_monte_carlo"),
+        "",
+        "### Robustness of ftc_active",
+        "",
+        "Each gain of the law (`ftc_constrained`'s, the prefilter's bandwidth), each threshold of the monitor and "
+        "each weight of the reconfigured law, -50 % and +50 %, one at a time: max |z - z_d| over 8-20 s on "
+        "`limits_step_faults`, and on the lock case (the cavitator locked at 3 deg from 9 s):",
+        "",
+        "| value | limits_step_faults | cavitator locked at 3 deg from 9 s |",
+        "|---|---|---|",
+        *active_robust,
+        "",
+        f"`ftc_active` {'keeps the vehicle in the envelope under every one of them' if active_robust_ok else 'LOSES THE VEHICLE under at least one of them'}.",
         "",
         "## Sensor faults",
         "",

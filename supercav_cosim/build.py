@@ -73,8 +73,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.bu
     p.add_argument("--scenario", default=DEFAULT_SCENARIO, metavar="SCENARIO",
                    help="scenario whose parameters the SSP and OSP files carry: a file or a shipped scenario's name "
                         f"(default: {DEFAULT_SCENARIO})")
-    p.add_argument("--law", default="ftc", help="control law of the system files: ftc (default), backstepping or "
-                   "ftc_constrained (one of the scenario's laws)")
+    p.add_argument("--law", default="ftc", help="control law of the system files: ftc (default), backstepping, "
+                   "ftc_constrained or ftc_active (one of the scenario's laws)")
     p.add_argument("--runtime", choices=RUNTIMES, default="bundled",
                    help="bundled (default): each FMU carries its Python runtime and runs on any Linux x86-64 with "
                         "glibc; system: the FMUs load this interpreter from where it is installed")

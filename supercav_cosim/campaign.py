@@ -12,6 +12,8 @@ CAMPAIGN is a campaign file or the name of a shipped campaign (``--list``).  A c
     laws = ["ftc", "backstepping"]             # optional: default the scenario's laws
     [grid]                                     # optional: the cartesian product; keys as `run --set` takes them
     "faults.fin.effectiveness.offset" = [0.4, 0.6, 0.8]
+    [[grid.also]]                              # optional: more products, their cases after the grid's
+    "faults.cavitator.stuck.angle" = [0.0, 0.1]
     [sweep]                                    # optional: more cases, each one key at one value, the rest as the
     "sensors.theta.noise.std" = [1e-4, 1e-3]   # base scenario has it
     [sweep.with]                               # optional: values every sweep case also sets
@@ -112,12 +114,15 @@ class Campaign:
     sweep: Mapping[str, list] = field(default_factory=dict)
     #: values every sweep case also sets (``[sweep.with]``)
     sweep_with: Mapping[str, Any] = field(default_factory=dict)
+    #: more products (``[[grid.also]]``), whose cases follow the grid's
+    also: tuple[Mapping[str, list], ...] = ()
 
     @property
     def varied(self) -> list[str]:
         """The keys a case sets, in column order."""
-        swept = [k for k in [*self.sweep, *self.sweep_with] if k not in self.grid]
-        return list(self.grid) + list(self.distributions) + list(dict.fromkeys(swept))
+        gridded = list(dict.fromkeys(k for g in (self.grid, *self.also) for k in g))
+        swept = [k for k in [*self.sweep, *self.sweep_with] if k not in gridded]
+        return gridded + list(self.distributions) + list(dict.fromkeys(swept))
 
     def windows(self) -> list[list[float]]:
         return [list(b.window) for b in self.success if b.window is not None]
@@ -201,11 +206,16 @@ def load_campaign(path: str | Path) -> Campaign:
     grid = raw.get("grid", {})
     if not isinstance(grid, dict):
         raise CampaignError(source, "grid", grid, "expected a table")
-    for key, values in grid.items():
-        if not isinstance(values, list) or not values:
-            raise CampaignError(source, f"grid.{key}", values, "expected a non-empty list of values")
-        for v in values:
-            check(key, v, f"grid.{key}")
+    grid = dict(grid)
+    also = grid.pop("also", [])
+    if not isinstance(also, list) or not all(isinstance(g, dict) for g in also):
+        raise CampaignError(source, "grid.also", also, "expected an array of tables ([[grid.also]])")
+    for where, product in [("grid", grid)] + [(f"grid.also[{i}]", g) for i, g in enumerate(also)]:
+        for key, values in product.items():
+            if not isinstance(values, list) or not values:
+                raise CampaignError(source, f"{where}.{key}", values, "expected a non-empty list of values")
+            for v in values:
+                check(key, v, f"{where}.{key}")
     sweep = dict(raw.get("sweep", {})) if isinstance(raw.get("sweep", {}), dict) else raw["sweep"]
     if not isinstance(sweep, dict):
         raise CampaignError(source, "sweep", sweep, "expected a table")
@@ -286,7 +296,8 @@ def load_campaign(path: str | Path) -> Campaign:
     return Campaign(path=path, source=source, description=description, scenario=scenario_path,
                     scenario_source=scenario_source, laws=tuple(laws), grid=grid,
                     samples=samples, seed=seed, distributions=distributions, success=tuple(success),
-                    digest=hashlib.sha256(text.encode()).hexdigest()[:16], sweep=sweep, sweep_with=sweep_with)
+                    digest=hashlib.sha256(text.encode()).hexdigest()[:16], sweep=sweep, sweep_with=sweep_with,
+                    also=tuple(also))
 
 
 def _base_scenario(path: Path, source: str, given: str) -> tuple[Path, str]:
@@ -307,9 +318,10 @@ def cases(campaign: Campaign) -> list[dict[str, Any]]:
     """Every case's values: the grid's product, per grid point ``samples`` draws from the seed; then the
     sweep's cases, one key at one value each."""
     rng = random.Random(campaign.seed)
-    keys = list(campaign.grid)
     out = []
-    for point in itertools.product(*(campaign.grid[k] for k in keys)):
+    points = [(list(g), point) for g in (campaign.grid, *campaign.also)
+              for point in itertools.product(*(g[k] for k in g))]
+    for keys, point in points:
         for _ in range(campaign.samples if campaign.distributions else 1):
             values = dict(zip(keys, point))
             for key, (kind, args) in campaign.distributions.items():
@@ -380,6 +392,14 @@ def _flatten(law_metrics: Mapping[str, Any]) -> dict[str, Any]:
     for w in law_metrics.get("max_abs_error", []):
         for s in SIGNALS:
             row[f"max_abs_error[{w['window'][0]:g},{w['window'][1]:g}].{s}"] = w.get(s)
+    locks = law_metrics.get("locks") or {}
+    if "false_isolations" in locks:  # lock.fin.isolation_time ...; feasible: a level trim at every lock
+        row["false_isolations"] = locks["false_isolations"]
+        row["feasible"] = all(v["feasible"] for k, v in locks.items() if k != "false_isolations")
+        for actuator, lock in locks.items():
+            if actuator != "false_isolations":
+                for key, v in lock.items():
+                    row[f"lock.{actuator}.{key}"] = v
     return row
 
 
@@ -520,6 +540,48 @@ def recorded_campaign(out: Path) -> Campaign:
                             "python -m supercav_cosim.campaign CAMPAIGN --summary DIR") from None
 
 
+def lock_lines(rows: list[Mapping[str, str]], laws: list[str]) -> list[str]:
+    """The summary's lines on locked actuators: success over the cases whose locks all have a level trim (the
+    feasible ones, model/trim.py), and the monitor's detection, isolation and release times and false
+    isolations; nothing when no case has the columns."""
+    if not any(r.get("feasible") for r in rows):
+        return []
+    if not any(r.get(f"lock.{a}.onset") for r in rows for a in ("fin", "cavitator")):
+        counts = {law: sum(int(float(r.get("false_isolations") or 0)) for r in rows if r["law"] == law)
+                  for law in laws}
+        return ["", "No actuator locks in these cases; false isolations (an actuator isolated as locked by "
+                "ftc_active's monitor): " + ", ".join(f"{law} {n}" for law, n in counts.items()) + "."]
+    feasible = [r for r in rows if r.get("feasible") == "true"]
+    lines = ["", "Over the feasible cases (every locked actuator's deflection at the lock has a level trim within "
+             "the other's limit, model/trim.py):", "",
+             "| law | feasible cases | success | rate | 95 % interval (Wilson) | diverged |", "|---|---|---|---|---|---|"]
+    for law in laws:
+        n, ok, diverged, _ = law_counts(feasible, law)
+        lo, hi = wilson(ok, n)
+        lines.append(f"| {law} | {n} | {ok} | {ok / max(1, n):.3f} | {lo:.3f}-{hi:.3f} | {diverged} |")
+    lines += ["", "The monitor (ftc_active; the other laws have none): times after the lock's onset (release: after "
+              "its end), over the cases where it happened; false isolations: an actuator isolated while not locked.",
+              "", "| law | actuator | locks | detected | median / max detection [s] | isolated | "
+              "median / max isolation [s] | released (of the ended locks) | false isolations |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for law in laws:
+        lr = [r for r in rows if r["law"] == law]
+        false = sum(int(float(r.get("false_isolations") or 0)) for r in lr)
+        for actuator in ("fin", "cavitator"):
+            locks = [r for r in lr if r.get(f"lock.{actuator}.onset")]
+            if not locks:
+                continue
+            cells = []
+            for key in ("detection_time", "isolation_time"):
+                v = sorted(float(r[f"lock.{actuator}.{key}"]) for r in locks if r.get(f"lock.{actuator}.{key}"))
+                cells += [str(len(v)), f"{v[len(v) // 2]:.3f} / {v[-1]:.3f}" if v else "-"]
+            ended = [r for r in locks if r.get(f"lock.{actuator}.end")]
+            released = sum(1 for r in ended if r.get(f"lock.{actuator}.release_time"))
+            lines.append(f"| {law} | {actuator} | {len(locks)} | {' | '.join(cells)} | {released} of {len(ended)} | "
+                         f"{false} |")
+    return lines
+
+
 def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
     """DIR/summary.md and its plots from DIR/cases.csv (the campaign: ``campaign``, else the one
     DIR/campaign.json names)."""
@@ -549,6 +611,7 @@ def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
         n, ok, diverged, errors = law_counts(rows, law)
         lo, hi = wilson(ok, n)
         lines.append(f"| {law} | {n} | {ok} | {ok / max(1, n):.3f} | {lo:.3f}-{hi:.3f} | {diverged} | {errors} |")
+    lines += lock_lines(rows, laws)
     metric = campaign.success[0].column if campaign.success else "iae.z"
 
     def value(r, key):
@@ -558,7 +621,7 @@ def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
             return math.nan
 
     dims = [k for k, v in campaign.grid.items() if len(v) > 1]  # the grid's dimensions
-    if len(dims) == 2 and not campaign.distributions:
+    if len(dims) == 2 and not campaign.distributions and not campaign.also:
         kx, ky = dims
         xs, ys = campaign.grid[kx], campaign.grid[ky]
         fig, axes = plt.subplots(1, len(laws), figsize=(5.5 * len(laws), 4.2), squeeze=False)

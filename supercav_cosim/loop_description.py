@@ -1,8 +1,8 @@
 """The vehicle loop as data: its components in Gauss-Seidel order and the connections between them.
 
-plant -> sensors -> controller -> faults (the actuator block) -> plant.  Everything that names the loop's
-blocks follows from :data:`LOOP`: the scenario schema (one section per component), the ``[fmus]`` keys, both
-engines (:mod:`.loop`: the monolithic engine walks these connections in this order, the co-simulation master
+plant -> sensors -> controller -> faults (the actuator block) -> plant, and the servos' positions from the
+actuator block back to the controller.  Everything that names the loop's blocks follows from :data:`LOOP`: the
+scenario schema (one section per component), the ``[fmus]`` keys, both engines (:mod:`.loop`: the monolithic engine walks these connections in this order, the co-simulation master
 gets them as its system), the result columns, the SSP and OSP files, and the tests' lists of FMUs.  Adding a
 block is one entry here (docs/EXTENDING.md).
 """
@@ -108,5 +108,8 @@ LOOP = LoopDescription(
         "sensors.w_meas -> controller.w", "sensors.q_meas -> controller.q",
         "controller.delta_f_cmd -> faults.delta_f_cmd", "controller.delta_c_cmd -> faults.delta_c_cmd",
         "faults.delta_f -> plant.delta_f", "faults.delta_c -> plant.delta_c",
+        # the servos' reported positions back to the controller (ftc_active's monitor): against the stepping
+        # order, so the controller reads those of the previous sample, as a real servo loop does
+        "faults.delta_f_pos -> controller.delta_f_meas", "faults.delta_c_pos -> controller.delta_c_meas",
     )),
 )

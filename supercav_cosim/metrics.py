@@ -6,6 +6,7 @@ time by the controller's own reference generator.
 """
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -80,6 +81,7 @@ def law_metrics(traj: Trajectory, scenario: Scenario, law: str) -> dict[str, Any
         "recovery_time": None,
         "recovery_tolerance": dict(scenario.metrics.tolerance),
         "finite": bool(np.all(np.isfinite(traj.data))),
+        "locks": _locks(traj, scenario, law),
     }
     if onset is not None:
         out["recovery_time"] = {s: recovery_time(t, e, onset, scenario.metrics.tolerance[s])
@@ -96,4 +98,49 @@ def _commands(traj: Trajectory, scenario: Scenario, windows: list[tuple[float, f
         run, *rest = [command_quality(traj.time, traj[column], limits.u_max, limits.rate, w0, w1)
                       for w0, w1 in windows]
         out[column] = {**run, "windows": [{"window": [w0, w1], **q} for (w0, w1), q in zip(windows[1:], rest)]}
+    return out
+
+
+def _first_at_or_after(t: np.ndarray, flags: np.ndarray, t0: float) -> float | None:
+    """The first row time >= t0 at which ``flags`` holds, or None."""
+    k = np.nonzero((t >= t0 - 1e-12) & flags)[0]
+    return float(t[k[0]]) if len(k) else None
+
+
+def _locks(traj: Trajectory, scenario: Scenario, law: str) -> dict:
+    """Each locked actuator's lock (onset, end, angle, the deflections reaching the vehicle while locked, whether
+    a level trim exists at each of them) and what ftc_active's monitor made of it (detection, isolation and
+    release times after the onset), and the isolations of an actuator while it was not locked (false
+    isolations).  The deflection reaching the vehicle moves while locked when Gamma_g or Gamma_d of (18) do, so the
+    lock is feasible when trims exist at its smallest and largest deflection and at the onset's (the feasible
+    deflections of each actuator form one interval on the map of docs/BEYOND.md)."""
+    from .trim import lock_is_feasible
+
+    t = traj.time
+    faults = scenario.config("faults")
+    threshold = scenario.controller(law).active.residual_threshold
+    out: dict[str, Any] = {"false_isolations": 0}
+    for actuator, f, letter in (("fin", faults.fin, "f"), ("cavitator", faults.cavitator, "c")):
+        locked = traj[f"controller.{actuator}_locked"] > 0.5
+        w = f.stuck_window
+        in_window = (t >= w.onset - 1e-9) & (t < w.end - 1e-9) if w.enabled else np.zeros(len(t), bool)
+        rises = np.nonzero(locked[1:] & ~locked[:-1])[0] + 1
+        out["false_isolations"] += int(np.sum(~in_window[rises])) + int(locked[0] and not in_window[0])
+        if not w.enabled or w.onset >= scenario.stop:
+            continue
+        # the row of the onset; a run that ended before it gives its last row (the lock it would have met)
+        k = min(int(np.searchsorted(t, w.onset - 1e-9)), len(t) - 1)
+        angle = float(traj[f"faults.delta_{letter}_pos"][k])
+        reaching = traj[f"faults.delta_{letter}"][in_window] if in_window.any() else traj[f"faults.delta_{letter}"][k:k + 1]
+        at_onset, low, high = float(reaching[0]), float(np.min(reaching)), float(np.max(reaching))
+        detected = _first_at_or_after(t, (traj[f"controller.{actuator}_residual"] > threshold) & in_window, w.onset)
+        isolated = _first_at_or_after(t, locked & in_window, w.onset)
+        released = (_first_at_or_after(t, ~locked, w.end) if w.end < scenario.stop and isolated is not None
+                    else None)
+        out[actuator] = {"onset": w.onset, "end": w.end if w.end < math.inf else None, "angle": angle,
+                         "deflection": at_onset, "deflection_min": low, "deflection_max": high,
+                         "feasible": all(lock_is_feasible(scenario, actuator, d) for d in {at_onset, low, high}),
+                         "detection_time": None if detected is None else detected - w.onset,
+                         "isolation_time": None if isolated is None else isolated - w.onset,
+                         "release_time": None if released is None else released - w.end}
     return out

@@ -12,7 +12,9 @@ One section per component of the loop (:data:`~.loop_description.LOOP`), plus th
     [controller.nominal]  the controller's nominal vehicle: Table 1 names and planing_model
     [controller.limits.fin], [controller.limits.cavitator]  u_max, rate: the limits ftc_constrained believes
                    in; by default the actuator block's faults.<actuator>.u_max and rate_limit.rate
-    [controller.<law>]  (law: ftc, backstepping, ftc_constrained) gains for that law only, over [controller]
+    [controller.<law>]  (law: ftc, backstepping, ftc_constrained, ftc_active) gains for that law only, over
+                   [controller]; ftc_active takes [controller.ftc_constrained] first (it is that law plus its
+                   monitor), then its own table, which also holds the monitor's fdi.* and reconfig.* values
     [reference]    kind ("setpoint" | "step" | "ramp" | "sine"), z theta w q time z_final rate
                    amplitude omega phase
     [faults.fin], [faults.cavitator]  u_max, and sub-tables rate_limit, effectiveness, bias, stuck, each
@@ -104,7 +106,8 @@ class Scenario:
 
     def controller_parameters(self, law: str) -> dict[str, Any]:
         """The controller FMU's complete parameter set for control law ``law``."""
-        return {**self.values[CONTROLLER], **self.law_values.get(law, {}), "law": LAWS[law]}
+        inherited = self.law_values.get("ftc_constrained", {}) if law == "ftc_active" else {}
+        return {**self.values[CONTROLLER], **inherited, **self.law_values.get(law, {}), "law": LAWS[law]}
 
     def parameters(self, name: str, law: str | None = None) -> dict[str, Any]:
         """Component ``name``'s complete parameter set (the controller's for control law ``law``, default the

@@ -88,8 +88,9 @@ def table_rows(fmap: dict[str, list[tuple[float, Trim | None]]], every_deg: floa
 
 def plot_map(fmap, scenario, path: Path) -> Path:
     """The map: per locked actuator, the trim's pitch and the free deflection against the lock angle."""
-    from .report import _plt
-    plt = _plt()
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
     limits = _limits(scenario)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     for ax, (locked, points) in zip(axes, fmap.items()):

@@ -34,6 +34,7 @@ import numpy as np
 from .loop import Diverged, simulate
 from .metrics import tracking_errors, window_max
 from .scenario import load_scenario
+from .model.parameters import ACTIVE_SPECS
 
 #: the shipped scenario the gains are tuned on (a name or a path, as load_scenario takes)
 DEFAULT_SCENARIO = "limits_step_faults"
@@ -55,6 +56,11 @@ CASE_BOUND = (12.0, 0.05)
 #: the gains the robustness check perturbs: every gain and initial value of the law
 ROBUSTNESS_GAINS = ("kappa1_1", "kappa1_2", "kappa2_1", "kappa2_2", "lambda", "gamma", "epsilon0", "rho_hat0_1",
                     "rho_hat0_2", "boundary_layer", "filter_bandwidth")
+#: ftc_active's: those, the prefilter's bandwidth, the monitor's thresholds and the reconfigured law's weights
+ACTIVE_ROBUSTNESS = ROBUSTNESS_GAINS + ("prefilter_bandwidth",) + tuple(s.name for s in ACTIVE_SPECS)
+#: the lock case of the robustness check: the cavitator locked at 3 deg from 9 s (scenarios/campaigns/lock_in_place)
+LOCK_CASE = ("faults.cavitator.stuck.enabled=true", "faults.cavitator.stuck.hold=false",
+             "faults.cavitator.stuck.angle=0.0524", "faults.cavitator.stuck.onset=9.0")
 
 
 def case_error(scenario_path: str | Path, law: str, overrides: list[str], settled: float) -> float:
@@ -102,13 +108,14 @@ def draw(rng: np.random.Generator, around: Mapping[str, float] | None = None) ->
 
 
 def robustness(scenario_path: str | Path, law: str, gains: Mapping[str, float] | None = None,
-               workers: int | None = None) -> list[tuple[str, float, float]]:
-    """Each gain of the law (the scenario's, with ``gains`` over them) -50 % and +50 %, one at a time, on the
-    scenario: (gain, factor, max |e_z| over 8-20 s; inf = the vehicle left the envelope).  Gains at 0 or inf
-    (a filter bandwidth of inf: no filter) have no -50 % / +50 % and are left out."""
-    values = {**load_scenario(scenario_path).controller_parameters(law), **(gains or {})}
-    base = gain_overrides(law, gains or {})
-    jobs = [(name, f) for name in ROBUSTNESS_GAINS if 0.0 < values[name] < math.inf for f in (0.5, 1.5)]
+               workers: int | None = None, names: tuple[str, ...] = ROBUSTNESS_GAINS,
+               overrides: tuple[str, ...] = ()) -> list[tuple[str, float, float]]:
+    """Each gain ``names`` of the law (the scenario's, with ``gains`` over them) -50 % and +50 %, one at a time,
+    on the scenario with ``overrides``: (gain, factor, max |e_z| over 8-20 s; inf = the vehicle left the
+    envelope).  Gains at 0 or inf (a filter bandwidth of inf: no filter) have no -50 % / +50 % and are left out."""
+    values = {**load_scenario(scenario_path, list(overrides)).controller_parameters(law), **(gains or {})}
+    base = gain_overrides(law, gains or {}) + list(overrides)
+    jobs = [(name, f) for name in names if 0.0 < values[name] < math.inf for f in (0.5, 1.5)]
     sets = [base + [f"controller.{law}.{name}={values[name] * f!r}"] for name, f in jobs]
     with ProcessPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
         errors = list(pool.map(case_error, [str(scenario_path)] * len(sets), [law] * len(sets), sets,

@@ -33,11 +33,13 @@ def test_a_window_takes_the_steps_inside_it_and_no_limit_is_never_reached():
     assert q["time_at_magnitude_limit"] == q["time_at_rate_limit"] == 0.0 and q["total_variation"] == 1.5
 
 
-def test_limits_step_faults_ftc_constrained_bangs_its_fin_in_the_first_seconds(tmp_path):
-    """The issue's observation, measured: over [0, 2] s the fin command of ftc_constrained moves at the 200 deg/s
-    rate limit for a large part of the time; the numbers are in metrics.json and in a campaign's row."""
+def test_limits_step_faults_ftc_constrained_without_its_prefilter_bangs_its_fin_in_the_first_seconds(tmp_path):
+    """The issue's observation, measured on ftc_constrained as it was before its reference prefilter: over [0, 2] s
+    the fin command moves at the 200 deg/s rate limit for a large part of the time; the numbers are in metrics.json
+    and in a campaign's row (the prefilter's effect: tests/test_active.py)."""
+    without = "controller.ftc_constrained.prefilter_bandwidth=inf"
     s = load_scenario("limits_step_faults", ["simulation.stop=3.0", "metrics.windows=[[0.0, 2.0]]",
-                                             'simulation.laws=["ftc_constrained"]'])
+                                             'simulation.laws=["ftc_constrained"]', without])
     m = law_metrics(simulate(s, "ftc_constrained", "monolithic"), s, "ftc_constrained")
     fin = m["commands"]["controller.delta_f_cmd"]
     first = next(w for w in fin["windows"] if w["window"] == [0.0, 2.0])
@@ -48,6 +50,6 @@ def test_limits_step_faults_ftc_constrained_bangs_its_fin_in_the_first_seconds(t
     assert row["time_at_rate_limit.controller.delta_c_cmd"] == m["commands"]["controller.delta_c_cmd"][
         "time_at_rate_limit"]
     folder = run_scenario(s.path, tmp_path, "monolithic", overrides=["simulation.stop=3.0",
-                                                                     'simulation.laws=["ftc_constrained"]'])
+                                                                     'simulation.laws=["ftc_constrained"]', without])
     written = json.loads((folder / "metrics.json").read_text())["laws"]["ftc_constrained"]["commands"]
     assert written["controller.delta_f_cmd"]["total_variation"] == pytest.approx(fin["total_variation"], rel=1e-12)

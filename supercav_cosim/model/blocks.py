@@ -21,21 +21,27 @@ model) once; the result is the same as evaluating it twice.
 """
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Mapping
 
 from .control import (ActuatorLimits, ControlGains, ControlSample, FilterMemory, adaptive_ftc_control,
                       adaptive_gain, advance_adaptation, advance_filter_memory, backstepping_control,
                       constrained_ftc_control)
-from .faults import ActuatorFaults, ActuatorState, actuator_output, window_times
+from .active import (ActiveConfig, ActiveMemory, Monitor, Reconfiguration, integral_error, monitor_update,
+                     reconfiguration, reconfigured_command, wall_side)
+from .faults import ActuatorFaults, ActuatorState, actuator_output, saturation, window_times
 from .nominal import NominalModel
-from .parameters import (ACTUATOR_SPECS, ACTUATORS, ENVELOPE_SPECS, GAIN_SPECS, LIMIT_SPECS, NOMINAL_OPTION_SPECS,
+from .parameters import (ACTIVE_SPECS, ACTUATOR_SPECS, ACTUATORS, ENVELOPE_SPECS, GAIN_SPECS, LIMIT_SPECS, NOMINAL_OPTION_SPECS,
                          PLANT_OPTION_SPECS, REFERENCE_SPECS, VEHICLE_SPECS)
 from .parameters import SENSOR_SIGNALS, sensor_fault_specs
 from .plant import Envelope, State, plant_outputs, rk4_step_in_envelope
 from .sensors import SensorState, SignalFaults, sensor_output
-from .reference import ReferenceConfig, RefSample, external_sample, reference_sample
+from .reference import (ReferenceConfig, RefSample, ShapedReference, external_sample, reference_sample,
+                        shaped_sample, shaping_advance, shaping_start)
 from .specs import ParameterSpec, SignalSpec, checked_values, prefixed, spec_table, unprefixed
+from .trim import free_trim
 from .vehicle import VehicleParams
 
 
@@ -183,6 +189,7 @@ class ControllerConfig:
     model: NominalModel = field(default_factory=NominalModel)
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     limits: ActuatorLimits = field(default_factory=ActuatorLimits)
+    active: ActiveConfig = field(default_factory=ActiveConfig)
 
     def reference_at(self, t: float) -> RefSample:
         """The built-in reference at t (the nominal V sets the pitch reference of depth profiles)."""
@@ -193,7 +200,7 @@ class ControllerConfig:
         """The selected law at state x, reference ref, current rho_hat and (constrained law) filter memory."""
         if self.law == "ftc":
             return adaptive_ftc_control(x, ref, self.model, self.gains, rho_hat)
-        if self.law == "ftc_constrained":
+        if self.law in ("ftc_constrained", "ftc_active"):
             return constrained_ftc_control(x, ref, self.model, self.gains, rho_hat, memory, self.limits, t)
         return backstepping_control(x, ref, self.model, self.gains)
 
@@ -203,7 +210,7 @@ class ControllerConfig:
         only the constrained law has a filter memory; its update (32) is driven by v2 = e2 - chi2."""
         if self.law == "ftc":
             return advance_adaptation(rho_hat, sample.e2, t, h, self.gains, t_start), memory
-        if self.law == "ftc_constrained":
+        if self.law in ("ftc_constrained", "ftc_active"):
             return (advance_adaptation(rho_hat, sample.v2, t, h, self.gains, t_start),
                     advance_filter_memory(sample, t, h, self.model, self.gains))
         return rho_hat, memory
@@ -216,7 +223,7 @@ class ControllerBlock(Block):
     """Sampled controller: at the start of each step it reads the states and the reference, computes u and
     holds it over the step (zero-order hold); rho_hat of (32) is integrated over the step."""
 
-    PARAMETERS = (GAIN_SPECS
+    PARAMETERS = (GAIN_SPECS + ACTIVE_SPECS
                   + prefixed("limits", prefixed("fin", LIMIT_SPECS, what="Fin: ")
                              + prefixed("cavitator", LIMIT_SPECS, what="Cavitator: "))
                   + prefixed("nominal", VEHICLE_SPECS + NOMINAL_OPTION_SPECS, what="Nominal model: ")
@@ -236,6 +243,10 @@ class ControllerBlock(Block):
         SignalSpec("theta_ref_ddot", f"External reference d2theta_d/dt2 {_EXTERNAL}", "rad/s2"),
         SignalSpec("w_ref_dot", f"External reference dw_d/dt {_EXTERNAL}", "m/s2"),
         SignalSpec("q_ref_dot", f"External reference dq_d/dt {_EXTERNAL}", "rad/s2"),
+        SignalSpec("delta_f_meas", "Fin position the servo reports, from the previous sample (ftc_active's monitor; "
+                   "unused by the other laws)", "rad"),
+        SignalSpec("delta_c_meas", "Cavitator position the servo reports, from the previous sample (ftc_active's "
+                   "monitor; unused by the other laws)", "rad"),
     ]
     OUTPUTS = [
         SignalSpec("delta_f_cmd", "Commanded fin deflection u_1 (Eq 25 or 31), held over the step", "rad"),
@@ -262,6 +273,14 @@ class ControllerBlock(Block):
         SignalSpec("chi2_1", "Compensation state chi2 of e2_1 at the sample (ftc_constrained; 0 otherwise)", "m/s"),
         SignalSpec("chi2_2", "Compensation state chi2 of e2_2 at the sample (ftc_constrained; 0 otherwise)",
                    "rad/s"),
+        SignalSpec("fin_residual", "ftc_active: |reported fin position - previous fin command| at the sample (0 "
+                   "for the other laws)", "rad"),
+        SignalSpec("cavitator_residual", "ftc_active: |reported cavitator position - previous cavitator command| at "
+                   "the sample (0 for the other laws)", "rad"),
+        SignalSpec("fin_locked", "ftc_active: the fin is isolated as locked and the law reconfigured (false for the "
+                   "other laws)", kind=bool, start=False),
+        SignalSpec("cavitator_locked", "ftc_active: the cavitator is isolated as locked and the law reconfigured "
+                   "(false for the other laws)", kind=bool, start=False),
     ]
     SAMPLED = True
 
@@ -274,33 +293,129 @@ class ControllerBlock(Block):
         return ControllerConfig(law=table["law"].choice_name(v["law"]), gains=ControlGains.from_values(v),
                                 model=NominalModel(VehicleParams.from_values(nominal), planing),
                                 reference=ReferenceConfig.from_values(unprefixed("reference", v)),
-                                limits=ActuatorLimits.from_values(v))
+                                limits=ActuatorLimits.from_values(v), active=ActiveConfig.from_values(v))
 
     def reset(self) -> None:
         self.rho_hat = self.config.gains.rho_hat0
         self.filter = FilterMemory()
+        self.active = ActiveMemory()
+        self.shaping: ShapedReference | None = None
+        self._designs: dict[tuple[int, float], Reconfiguration] = {}
+        self._free_trim: tuple[float, float] | None = None
         self._last: tuple | None = None
 
-    def _compute_sample(self, inputs: tuple, t: float) -> tuple[ControlSample, RefSample]:
+    def reconfiguration(self, locked: int, angle: float) -> Reconfiguration:
+        """ftc_active's law with actuator ``locked`` (0 fin, 1 cavitator) at ``angle``, designed once."""
+        key = (locked, angle)
+        if key not in self._designs:
+            cfg = self.config
+            self._designs[key] = reconfiguration(ACTUATORS[locked], angle, cfg.model, cfg.limits.u_max[1 - locked],
+                                                 cfg.active)
+        return self._designs[key]
+
+    def _shaping(self, inputs: tuple, raw: RefSample) -> ShapedReference:
+        if self.shaping is not None:
+            return self.shaping
+        return shaping_start(inputs[:4], raw, self.config.model.vehicle.V)
+
+    def _reference(self, inputs: tuple, t: float) -> tuple[RefSample, RefSample]:
+        """(the reference as given, the reference the law tracks: the prefilter's when it has one)."""
         cfg = self.config
-        ref = external_sample(*inputs[4:14]) if cfg.reference.kind == "external" else cfg.reference_at(t)
-        return cfg.sample(inputs[:4], ref, self.rho_hat, self.filter, t), ref
+        raw = external_sample(*inputs[4:14]) if cfg.reference.kind == "external" else cfg.reference_at(t)
+        omega = cfg.gains.prefilter_bandwidth
+        if omega == math.inf:
+            return raw, raw
+        return raw, shaped_sample(self._shaping(inputs, raw), raw, omega, cfg.model.vehicle.V)
+
+    def _compute_sample(self, inputs: tuple, t: float):
+        cfg = self.config
+        _, ref = self._reference(inputs, t)
+        sample = cfg.sample(inputs[:4], ref, self.rho_hat, self.filter, t)
+        if cfg.law != "ftc_active":
+            return sample, ref, self.active
+        return self._active_sample(sample, inputs, ref, t)
+
+    def _active_sample(self, sample: ControlSample, inputs: tuple, ref: RefSample, t: float):
+        """ftc_active at t: the monitors on the reported positions, then the constrained law's ``sample`` or, with
+        one actuator locked, the reconfigured law (model/active.py)."""
+        cfg, mem, f = self.config, self.active, self.filter
+        dt = 0.0 if mem.t_prev is None else t - mem.t_prev
+        previous = f.command if f.t_prev is not None else (None, None)
+        monitors = tuple(monitor_update(m, inputs[14 + i], previous[i], t, dt, cfg.active, cfg.limits.rate[i])
+                         for i, m in enumerate(mem.monitors))
+        locked = [i for i, m in enumerate(monitors) if m.locked]
+        new = ActiveMemory(monitors, mem.sigma if locked else 0.0, t)
+        limits = ActuatorLimits(cfg.limits.u_max, tuple(min(r, m.rate) for r, m in zip(cfg.limits.rate, monitors)))
+        if limits != cfg.limits:  # a servo seen slower than believed: the constrained law with its rate
+            sample = constrained_ftc_control(inputs[:4], ref, cfg.model, cfg.gains, self.rho_hat, f, limits, t)
+        if not locked:
+            return sample, ref, new
+        if len(locked) == 2 or f.t_prev is None:  # nothing left to steer with: hold the commands
+            return sample._replace(u=f.command, u_law=f.command, chi1=(0.0, 0.0), chi2=(0.0, 0.0)), ref, new
+        i = locked[0]
+        rc = self.reconfiguration(i, monitors[i].angle)
+        was_locked = any(m.locked for m in mem.monitors)
+        sigma, wall = new.sigma, mem.wall
+        if rc.serves == "walls":
+            # at the isolation, the wall of the trim's side; then the one the depth needs, its own integral
+            start = mem.wall if was_locked else (0 if rc.theta >= 0.0 else 1)
+            wall = wall_side(inputs[:4], ref.x1d[0], start, cfg.active, cfg.model.vehicle.V,
+                             cfg.model.vehicle.planing_threshold)
+            if wall != start:
+                sigma = 0.0
+        new = new._replace(sigma=sigma, wall=wall)
+        u_law = [0.0, 0.0]
+        u_law[1 - i] = reconfigured_command(rc, inputs[:4], ref.x1d[0], sigma, wall)
+        # the locked actuator is asked for its trim with both free, so that it shows when it moves again
+        if self._free_trim is None:
+            self._free_trim = free_trim(cfg.model.vehicle, cfg.model.planing_model)
+        u_law[i] = self._free_trim[i]
+        u = []
+        for j in range(2):
+            target = saturation(u_law[j], limits.u_max[j])
+            move = limits.rate[j] * dt if limits.rate[j] < math.inf else math.inf
+            u.append(f.command[j] + max(-move, min(move, target - f.command[j])))
+        return sample._replace(u=tuple(u), u_law=tuple(u_law), chi1=(0.0, 0.0), chi2=(0.0, 0.0)), ref, new
 
     def outputs(self, inputs: tuple, t: float) -> tuple:
-        sample, ref = self._sample(inputs, t)
+        sample, ref, active = self._sample(inputs, t)
         epsilon = adaptive_gain(t, self.config.gains, self.start_time)
+        fin, cav = active.monitors
         return (sample.u + self.rho_hat + (epsilon,) + sample.e1 + sample.e2 + ref.x1d + ref.x2d + sample.u_law
-                + sample.chi1 + sample.chi2)
+                + sample.chi1 + sample.chi2 + (fin.residual, cav.residual, fin.locked, cav.locked))
 
     def advance(self, inputs: tuple, t: float, h: float) -> None:
-        sample, _ = self._sample(inputs, t)
-        self.rho_hat, self.filter = self.config.advance(self.rho_hat, self.filter, sample, t, h, self.start_time)
+        sample, ref, active = self._sample(inputs, t)
+        omega = self.config.gains.prefilter_bandwidth
+        if omega < math.inf:
+            raw, _ = self._reference(inputs, t)
+            self.shaping = shaping_advance(self._shaping(inputs, raw), h, omega)
+        locked = [i for i, m in enumerate(active.monitors) if m.locked]
+        if len(locked) == 1:
+            # reconfigured: the adaptation rests, the filter continues from the command issued, sigma integrates
+            # while the free actuator is within its magnitude limit (no wind-up)
+            rc = self.reconfiguration(locked[0], active.monitors[locked[0]].angle)
+            free = 1 - locked[0]
+            sigma = active.sigma
+            if abs(sample.u_law[free]) < self.config.limits.u_max[free]:
+                sigma += h * integral_error(rc, inputs[:4], ref.x1d[0])
+            self.active = active._replace(sigma=sigma)
+            self.filter = FilterMemory(sample.u, t, (0.0, 0.0), (0.0, 0.0))
+        elif locked:
+            self.active = active
+            self.filter = FilterMemory(sample.u, t, (0.0, 0.0), (0.0, 0.0))
+        else:
+            self.active = active
+            self.rho_hat, self.filter = self.config.advance(self.rho_hat, self.filter, sample, t, h, self.start_time)
         self._last = None
 
     def state(self) -> dict:
-        f = self.filter
+        f, a = self.filter, self.active
         return {"rho_hat": list(self.rho_hat), "filter": {"command": list(f.command), "t_prev": f.t_prev,
-                                                          "chi1": list(f.chi1), "chi2": list(f.chi2)}}
+                                                          "chi1": list(f.chi1), "chi2": list(f.chi2)},
+                "active": {"monitors": [list(m) for m in a.monitors], "sigma": a.sigma, "t_prev": a.t_prev,
+                           "wall": a.wall},
+                "shaping": None if self.shaping is None else list(self.shaping)}
 
     def restore(self, state: Mapping[str, Any]) -> None:
         self.rho_hat = tuple(float(v) for v in state["rho_hat"])
@@ -309,8 +424,18 @@ class ControllerBlock(Block):
         def pair(key: str) -> tuple[float, float]:
             return float(f[key][0]), float(f[key][1])
 
-        self.filter = FilterMemory(pair("command"), None if f["t_prev"] is None else float(f["t_prev"]),
-                                   pair("chi1"), pair("chi2"))
+        def opt(v):
+            return None if v is None else float(v)
+
+        self.filter = FilterMemory(pair("command"), opt(f["t_prev"]), pair("chi1"), pair("chi2"))
+        a = state["active"]
+        monitors = tuple(Monitor(opt(m[0]), opt(m[1]), bool(m[2]), float(m[3]), float(m[4]), opt(m[5]), float(m[6]),
+                                 float(m[7])) for m in a["monitors"])
+        if len(monitors) != 2:
+            raise ValueError(f"expected 2 actuator monitors, got {len(monitors)}")
+        self.active = ActiveMemory(monitors, float(a["sigma"]), opt(a["t_prev"]), int(a["wall"]))
+        shaping = state["shaping"]
+        self.shaping = None if shaping is None else ShapedReference(*(float(v) for v in shaping))
         self._last = None
 
 
@@ -362,6 +487,10 @@ class FaultBlock(Block):
         SignalSpec("g_c", "Cavitator effectiveness Gamma_g,2 at the sample (Eqs 18, 41)", "1", start=1.0),
         SignalSpec("d_f", "Fin additive fault Gamma_d,1 at the sample (Eqs 18, 42)", "rad"),
         SignalSpec("d_c", "Cavitator additive fault Gamma_d,2 at the sample (Eqs 18, 42)", "rad"),
+        SignalSpec("delta_f_pos", "Fin servo position at the sample, as the servo reports it: after saturation, rate "
+                   "limit and lock, before Gamma_g and Gamma_d; held over the step", "rad"),
+        SignalSpec("delta_c_pos", "Cavitator servo position at the sample, as the servo reports it: after "
+                   "saturation, rate limit and lock, before Gamma_g and Gamma_d; held over the step", "rad"),
     ]
     SAMPLED = True
 
@@ -379,7 +508,7 @@ class FaultBlock(Block):
 
     def outputs(self, inputs: tuple, t: float) -> tuple:
         (fin, cav), _ = self._sample(inputs, t)
-        return (fin.tau, cav.tau, fin.g, cav.g, fin.d, cav.d)
+        return (fin.tau, cav.tau, fin.g, cav.g, fin.d, cav.d, fin.position, cav.position)
 
     def advance(self, inputs: tuple, t: float, h: float) -> None:
         _, self.memory = self._sample(inputs, t)

@@ -46,13 +46,15 @@ class ControlGains:
     rho_hat0: tuple[float, float] = _pair("rho_hat0")
     boundary_layer: float = _gain("boundary_layer")
     filter_bandwidth: float = _gain("filter_bandwidth")
+    prefilter_bandwidth: float = _gain("prefilter_bandwidth")
 
     @classmethod
     def from_values(cls, v: Mapping[str, Any]) -> "ControlGains":
         """From checked flat values named as in :data:`~.parameters.GAIN_SPECS`."""
         return cls(kappa1=(v["kappa1_1"], v["kappa1_2"]), kappa2=(v["kappa2_1"], v["kappa2_2"]), lam=v["lambda"],
                    gamma=v["gamma"], epsilon0=v["epsilon0"], rho_hat0=(v["rho_hat0_1"], v["rho_hat0_2"]),
-                   boundary_layer=v["boundary_layer"], filter_bandwidth=v["filter_bandwidth"])
+                   boundary_layer=v["boundary_layer"], filter_bandwidth=v["filter_bandwidth"],
+                   prefilter_bandwidth=v["prefilter_bandwidth"])
 
 
 @dataclass(frozen=True)

@@ -128,6 +128,7 @@ class ActuatorSample(NamedTuple):
     tau: float     # deflection reaching the vehicle, rad
     g: float       # effectiveness Gamma_g entry
     d: float       # additive fault Gamma_d entry, rad
+    position: float = 0.0  # the servo's position (after saturation, rate limit and lock; before g and d), rad
 
 
 class ActuatorState(NamedTuple):
@@ -178,4 +179,4 @@ def actuator_output(u: float, t: float, f: ActuatorFaults,
         stuck_value = None
     g = effectiveness_factor(f, t)
     d = additive_fault(f, t)
-    return ActuatorSample(g * pos + d, g, d), ActuatorState(pos, t, stuck_value)
+    return ActuatorSample(g * pos + d, g, d, pos), ActuatorState(pos, t, stuck_value)

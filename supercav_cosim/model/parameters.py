@@ -19,7 +19,7 @@ from .specs import ParameterSpec, prefixed, spec_table
 PLANING_MODELS = {"paper": 0, "restoring": 1, "off": 2}
 #: Control laws of the controller block: the adaptive FTC (23)+(31)+(32), conventional backstepping (23)+(25),
 #: and beyond the paper the FTC with command-filtered actuator limits (docs/MODEL.md, "Constrained FTC").
-LAWS = {"ftc": 0, "backstepping": 1, "ftc_constrained": 2}
+LAWS = {"ftc": 0, "backstepping": 1, "ftc_constrained": 2, "ftc_active": 3}
 #: Sources of the controller's reference (docs/MODEL.md, "References").
 REFERENCE_KINDS = {"external": 0, "setpoint": 1, "step": 2, "ramp": 3, "sine": 4}
 #: The two actuators of the actuator block, in the order of its inputs and outputs.
@@ -74,7 +74,9 @@ ENVELOPE_SPECS: list[ParameterSpec] = [
 GAIN_SPECS: list[ParameterSpec] = [
     ParameterSpec("law", int, LAWS["ftc"], "Control law: 0 = adaptive FTC (23)+(31)+(32), 1 = conventional "
                   "backstepping (23)+(25), 2 = ftc_constrained: the adaptive FTC with its command kept within the "
-                  "limits.* by a command filter (beyond the paper)", min=0, max=2, choices=LAWS),
+                  "limits.* by a command filter (beyond the paper), 3 = ftc_active: ftc_constrained with detection and "
+                  "isolation of a locked actuator and reconfiguration to the other (beyond the paper)", min=0, max=3,
+                  choices=LAWS),
     ParameterSpec("kappa1_1", float, 20.0, "Virtual-control gain kappa1, force channel (Eq 23)", "1/s",
                   min=0.0, min_exclusive=True),
     ParameterSpec("kappa1_2", float, 20.0, "Virtual-control gain kappa1, moment channel (Eq 23)", "1/s",
@@ -95,6 +97,36 @@ GAIN_SPECS: list[ParameterSpec] = [
                   "sign function", "1", min=0.0),
     ParameterSpec("filter_bandwidth", float, math.inf, "Bandwidth omega_f of the command filter of ftc_constrained "
                   "(inf = the magnitude and rate limits only)", "rad/s", min=0.0, min_exclusive=True, allow_inf=True),
+    ParameterSpec("prefilter_bandwidth", float, math.inf, "Bandwidth omega_r of the reference prefilter: the law "
+                  "tracks a depth that leaves the measured depth and vertical speed at the first sample and follows "
+                  "the reference through (s + omega_r)^3 (inf = the reference as given)", "rad/s", min=0.0,
+                  min_exclusive=True, allow_inf=True),
+]
+#: ftc_active's monitor thresholds and its reconfigured law's LQR weights (model/active.py, docs/MODEL.md)
+ACTIVE_SPECS: list[ParameterSpec] = [
+    ParameterSpec("fdi.residual_threshold", float, 0.008726646259971648, "ftc_active: residual |reported position "
+                  "- previous command| above which an actuator's fault is detected (default 0.5 deg)", "rad",
+                  min=0.0, min_exclusive=True),
+    ParameterSpec("fdi.motion_threshold", float, 0.01, "ftc_active: position rate below which a detected actuator "
+                  "counts as still (locked)", "rad/s", min=0.0),
+    ParameterSpec("fdi.persistence", float, 0.02, "ftc_active: how long an actuator must be detected and still "
+                  "before it is isolated as locked", "s", min=0.0),
+    ParameterSpec("fdi.release_threshold", float, 0.008726646259971648, "ftc_active: movement away from the lock "
+                  "angle that returns the law to normal (default 0.5 deg)", "rad", min=0.0, min_exclusive=True),
+    ParameterSpec("reconfig.weight_depth", float, 30.0, "ftc_active, one actuator locked: LQR weight of the depth "
+                  "error", "1/m2", min=0.0),
+    ParameterSpec("reconfig.weight_integral", float, 120.0, "ftc_active, one actuator locked: LQR weight of the "
+                  "integral of the depth error (of the pitch error when holding the attitude)", "1", min=0.0),
+    ParameterSpec("reconfig.weight_pitch", float, 10.0, "ftc_active, one actuator locked: LQR weight of the pitch "
+                  "error", "1/rad2", min=0.0),
+    ParameterSpec("reconfig.weight_rates", float, 1.0, "ftc_active, one actuator locked: LQR weight of the pitch "
+                  "rate (a tenth of it on the body-z velocity error)", "s2/rad2", min=0.0),
+    ParameterSpec("reconfig.weight_input", float, 30.0, "ftc_active, one actuator locked: LQR weight of the free "
+                  "actuator's deflection", "1/rad2", min=0.0, min_exclusive=True),
+    ParameterSpec("reconfig.wall_lead", float, 0.5, "ftc_active, cavitator locked: lead time of the vertical speed "
+                  "in the choice of wall, e = z - z_d + lead z'", "s", min=0.0),
+    ParameterSpec("reconfig.wall_band", float, 0.02, "ftc_active, cavitator locked: the law changes walls when e "
+                  "leaves +-this on the side the current wall makes worse", "m", min=0.0),
 ]
 #: the actuator limits the ftc_constrained law believes in, per actuator (a scenario defaults them to the
 #: actuator block's u_max and rate_limit.rate)
@@ -204,7 +236,7 @@ def sensor_fault_specs(unit: str) -> list[ParameterSpec]:
 SENSOR_FAULT_SPECS: list[ParameterSpec] = sensor_fault_specs("1")
 
 _TABLES = {id(specs): spec_table(specs) for specs in
-           (VEHICLE_SPECS, PLANT_OPTION_SPECS, ENVELOPE_SPECS, GAIN_SPECS, LIMIT_SPECS, NOMINAL_OPTION_SPECS, REFERENCE_SPECS, WINDOW_SPECS,
+           (VEHICLE_SPECS, PLANT_OPTION_SPECS, ENVELOPE_SPECS, GAIN_SPECS, ACTIVE_SPECS, LIMIT_SPECS, NOMINAL_OPTION_SPECS, REFERENCE_SPECS, WINDOW_SPECS,
             OSCILLATION_SPECS, ACTUATOR_SPECS, SENSOR_FAULT_SPECS)}
 
 

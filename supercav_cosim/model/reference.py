@@ -90,3 +90,48 @@ def external_sample(z: float, theta: float, w: float, q: float, z_dot: float, th
                     z_ddot: float, theta_ddot: float, w_dot: float, q_dot: float) -> RefSample:
     """A reference given on inputs (the controller FMU's ``reference.kind = external``)."""
     return RefSample((z, theta), (z_dot, theta_dot), (z_ddot, theta_ddot), (w, q), (w_dot, q_dot))
+
+
+class ShapedReference(NamedTuple):
+    """The prefilter's state: the shaped depth's offset from the reference, e = z_r - z_d, and its first two
+    derivatives."""
+
+    e: float
+    e_dot: float
+    e_ddot: float
+
+
+def shaping_start(x: tuple, raw: RefSample, V: float) -> ShapedReference:
+    """The prefilter at the first sample: the shaped depth at the measured depth and vertical speed z' = w cos(theta)
+    - V sin(theta) (Eq 1) with no acceleration, so that the law starts with no tracking error to correct in one
+    stroke."""
+    z, theta, w, _ = x
+    return ShapedReference(z - raw.x1d[0], w * math.cos(theta) - V * math.sin(theta) - raw.x1d_dot[0],
+                           -raw.x1d_ddot[0])
+
+
+def shaping_jerk(s: ShapedReference, omega: float) -> float:
+    """The third derivative of e in the critically damped prefilter (s + omega)^3 e = 0."""
+    return -omega ** 3 * s.e - 3.0 * omega ** 2 * s.e_dot - 3.0 * omega * s.e_ddot
+
+
+def shaped_sample(s: ShapedReference, raw: RefSample, omega: float, V: float) -> RefSample:
+    """The reference the law tracks: the depth z_d + e, and the pitch kept consistent with it at the reference's w_d
+    (as for the depth profiles above, theta_d = (w_d - z_d')/V, so theta_r = theta_d - e'/V and q_r = q_d - e''/V)."""
+    e3 = shaping_jerk(s, omega)
+    (zd, thd), (zd1, thd1), (zd2, thd2), (wd, qd), (wd1, qd1) = raw
+    return RefSample((zd + s.e, thd - s.e_dot / V), (zd1 + s.e_dot, thd1 - s.e_ddot / V),
+                     (zd2 + s.e_ddot, thd2 - e3 / V), (wd, qd - s.e_ddot / V), (wd1, qd1 - e3 / V))
+
+
+def shaping_advance(s: ShapedReference, h: float, omega: float) -> ShapedReference:
+    """The prefilter over [t, t + h]: one classical RK4 step of the linear, unforced (s + omega)^3 e = 0."""
+    def f(v):
+        return v[1], v[2], shaping_jerk(ShapedReference(*v), omega)
+
+    v = tuple(s)
+    k1 = f(v)
+    k2 = f(tuple(a + 0.5 * h * b for a, b in zip(v, k1)))
+    k3 = f(tuple(a + 0.5 * h * b for a, b in zip(v, k2)))
+    k4 = f(tuple(a + h * b for a, b in zip(v, k3)))
+    return ShapedReference(*(a + h / 6.0 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(v, k1, k2, k3, k4)))

@@ -156,3 +156,23 @@ def level_trim(locked: str, angle: float, p: VehicleParams = VehicleParams(), pl
     """
     trims = level_trims(locked, angle, p, planing, u_max, envelope)
     return next((t for t in trims if t.feasible), trims[0] if trims else None)
+
+
+def free_trim(p: VehicleParams = VehicleParams(), planing: str = "paper", theta: float = 0.0) -> tuple[float, float]:
+    """(delta_f, delta_c) of level flight at pitch ``theta`` with both actuators free: F_z = M_z = 0 of
+    :func:`level_forces`, by Newton's method with a difference Jacobian from (0, 0) (the forces are nearly linear
+    in the deflections)."""
+    u = [0.0, 0.0]
+    scale = p.M * p.g
+    for _ in range(30):
+        f = level_forces(theta, u[0], u[1], p, planing)
+        if abs(f[0]) + abs(f[1]) / p.L < 1e-12 * scale:
+            break
+        d = 1e-7
+        fa = level_forces(theta, u[0] + d, u[1], p, planing)
+        fb = level_forces(theta, u[0], u[1] + d, p, planing)
+        j = ((fa[0] - f[0]) / d, (fb[0] - f[0]) / d), ((fa[1] - f[1]) / d, (fb[1] - f[1]) / d)
+        det = j[0][0] * j[1][1] - j[0][1] * j[1][0]
+        u[0] -= (j[1][1] * f[0] - j[0][1] * f[1]) / det
+        u[1] -= (-j[1][0] * f[0] + j[0][0] * f[1]) / det
+    return u[0], u[1]
