@@ -539,7 +539,7 @@ def write_beyond(out: Path, campaign: Path) -> Path:
         "",
         "The cases `ftc_constrained` fails:",
         "",
-        *[f"- {c}" for c in failed],
+        *([f"- {c}" for c in failed] or ["none."]),
         "",
         "Out of sample (none of its draws was used by the tuning): `scenarios/campaigns/limits_monte_carlo.toml`, "
         "the 200 draws of the `monte_carlo` campaign (fault magnitudes, frequencies and onsets 2-10 s on both "
@@ -573,9 +573,12 @@ def write_beyond(out: Path, campaign: Path) -> Path:
         "|---|---|---|---|",
         *paper,
         "",
-        "Gains tuned for limits are high gains: with no limit at all their first command is many radians, and "
-        "the vehicle leaves the envelope within the first steps of the step scenario. A controller tuned for "
-        "limited actuators is meant to be given its limits; they are its parameters.",
+        ("Gains tuned for limits are high gains: with no limit at all their first command can be many radians, "
+         "and the vehicle may leave the envelope within the first steps (a row above that says so). "
+         if any("left the envelope" in row for row in paper) else
+         "With the reference prefilter the tuned gains start from the vehicle's own state, so even with no limit "
+         "at all their first commands stay small and they hold the paper's scenarios. ")
+        + "A controller tuned for limited actuators is meant to be given its limits; they are its parameters.",
         "",
         "## Trim feasibility with a locked actuator",
         "",
