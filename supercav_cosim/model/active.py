@@ -44,7 +44,7 @@ from .linalg import lqr_gain
 from .nominal import NominalModel
 from .parameters import ACTIVE_SPECS, default_field
 from .plant import dive_plane_derivatives
-from .trim import LOCKABLE, level_forces, level_trim
+from .trim import LOCKABLE, level_fin, level_trim
 
 
 @dataclass(frozen=True)
@@ -171,15 +171,6 @@ def _depth_gain(a4, b4, cfg: ActiveConfig) -> tuple[float, ...]:
 WALL_MARGIN = math.radians(0.1)
 
 
-def _fin_for_moment(theta: float, w: float, angle: float, p, planing: str) -> float:
-    """The fin deflection of zero pitch moment at (theta, w, q = 0) with the cavitator at ``angle`` (M_z is
-    linear in delta_f)."""
-    def moment(df):
-        return level_forces(theta, df, angle, p, planing)[1]
-    m0, m1 = moment(0.0), moment(1.0)
-    return -m0 / (m1 - m0)
-
-
 def reconfiguration(locked: str, angle: float, model: NominalModel, u_max_free: float,
                     cfg: ActiveConfig) -> Reconfiguration:
     """The reconfigured law with actuator ``locked`` held at ``angle`` (rad), designed on the controller's
@@ -205,7 +196,7 @@ def reconfiguration(locked: str, angle: float, model: NominalModel, u_max_free: 
             else:
                 th = side * (band + WALL_MARGIN)
                 wv = p.V * math.tan(th)
-                uf = max(-u_max_free, min(u_max_free, _fin_for_moment(th, wv, angle, p, planing)))
+                uf = max(-u_max_free, min(u_max_free, level_fin(th, angle, p, planing)))
             a4, b4 = _linearised(free, angle, th, wv, uf, p, planing)
             walls.append(Reconfiguration(locked, angle, free, "depth", th, wv, uf, _depth_gain(a4, b4, cfg),
                                          feasible, reason))
@@ -238,11 +229,6 @@ def reconfigured_command(rc: Reconfiguration, x: tuple, z_d: float, sigma: float
         rc = rc.walls[side]
     e = (z - z_d, theta - rc.theta, w - rc.w, q, sigma)
     return rc.u_trim - sum(k * v for k, v in zip(rc.gain, e))
-
-
-def integral_error(rc: Reconfiguration, x: tuple, z_d: float) -> float:
-    """sigma' = z - z_d."""
-    return x[0] - z_d
 
 
 class ActiveMemory(NamedTuple):

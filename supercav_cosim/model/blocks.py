@@ -29,7 +29,7 @@ from typing import Any, ClassVar, Mapping
 from .control import (ActuatorLimits, ControlGains, ControlSample, FilterMemory, adaptive_ftc_control,
                       adaptive_gain, advance_adaptation, advance_filter_memory, backstepping_control,
                       constrained_ftc_control)
-from .active import (ActiveConfig, ActiveMemory, Monitor, Reconfiguration, integral_error, monitor_update,
+from .active import (ActiveConfig, ActiveMemory, Monitor, Reconfiguration, monitor_update,
                      reconfiguration, reconfigured_command, wall_side)
 from .faults import ActuatorFaults, ActuatorState, actuator_output, saturation, window_times
 from .nominal import NominalModel
@@ -392,13 +392,12 @@ class ControllerBlock(Block):
             self.shaping = shaping_advance(self._shaping(inputs, raw), h, omega)
         locked = [i for i, m in enumerate(active.monitors) if m.locked]
         if len(locked) == 1:
-            # reconfigured: the adaptation rests, the filter continues from the command issued, sigma integrates
-            # while the free actuator is within its magnitude limit (no wind-up)
-            rc = self.reconfiguration(locked[0], active.monitors[locked[0]].angle)
+            # reconfigured: the adaptation rests, the filter continues from the command issued, sigma (the integral
+            # of z - z_d) integrates while the free actuator is within its magnitude limit (no wind-up)
             free = 1 - locked[0]
             sigma = active.sigma
             if abs(sample.u_law[free]) < self.config.limits.u_max[free]:
-                sigma += h * integral_error(rc, inputs[:4], ref.x1d[0])
+                sigma += h * (inputs[0] - ref.x1d[0])
             self.active = active._replace(sigma=sigma)
             self.filter = FilterMemory(sample.u, t, (0.0, 0.0), (0.0, 0.0))
         elif locked:

@@ -54,6 +54,14 @@ def level_forces(theta: float, delta_f: float, delta_c: float, p: VehicleParams,
     return fg + ff + cavitator_force(w, delta_c, p) + fp, mg + mf + mp
 
 
+def level_fin(theta: float, delta_c: float, p: VehicleParams, planing: str = "paper") -> float:
+    """The fin deflection of zero pitch moment M_z in level flight at pitch theta with the cavitator at delta_c
+    (M_z of :func:`level_forces` is linear in delta_f)."""
+    m0 = level_forces(theta, 0.0, delta_c, p, planing)[1]
+    m1 = level_forces(theta, 1.0, delta_c, p, planing)[1]
+    return -m0 / (m1 - m0)
+
+
 #: the pitches searched for trims, rad: +-10 deg (the envelope's attack angle is 10 deg by default)
 THETA_RANGE = (-math.radians(10.0), math.radians(10.0))
 _GRID = 800
@@ -97,10 +105,8 @@ def level_trims(locked: str, angle: float, p: VehicleParams = VehicleParams(), p
     scale = p.M * p.g
     trims = []
     if locked == "cavitator":
-        def fin_for(theta):   # M_z = 0, linear in delta_f
-            m0 = level_forces(theta, 0.0, angle, p, planing)[1]
-            m1 = level_forces(theta, 1.0, angle, p, planing)[1]
-            return -m0 / (m1 - m0)
+        def fin_for(theta):
+            return level_fin(theta, angle, p, planing)
         for theta in _roots(lambda th: level_forces(th, fin_for(th), angle, p, planing)[0] / scale,
                             *THETA_RANGE, _GRID):
             trims.append((theta, fin_for(theta), angle))
