@@ -5,8 +5,10 @@ beyond the run itself.
 
 A grid of N cases of paper_step_faults (fin effectiveness offsets, S simulated seconds, both laws) is run by
 the campaign runner with 1 and then 2 workers into fresh folders, and the same cases one after another
-in-process through run.run_scenario (the run itself).  Targets (issue 12): speed-up with 2 workers >= 1.8 x;
-overhead per case <= 5 %.
+in-process through run.run_scenario (the run itself, no CSV written, as a campaign that keeps no
+trajectories); with the cosim engine, also 2 workers with the master's
+stepping loop in Python (``--master python``) against the default C loop.  Targets: speed-up with 2 workers
+>= 1.8 x; overhead per case <= 5 %; the C loop's campaign throughput on 2 workers >= 1.3 x the Python loop's.
 """
 import argparse
 import sys
@@ -46,14 +48,17 @@ def main():
 
     campaign, double = grid(args.cases, "c.toml"), grid(2 * args.cases, "d.toml")
     walls = {}
-    for workers, c, key in ((1, campaign, 1), (2, campaign, 2), (1, double, "1x2")):
+    runs = [(1, campaign, 1, "c"), (2, campaign, 2, "c"), (1, double, "1x2", "c")]
+    if args.engine == "cosim":
+        runs.append((2, campaign, "2 python", "python"))
+    for workers, c, key, master in runs:
         t0 = time.perf_counter()
-        run_campaign(c, tmp / f"w{key}", workers=workers, engine=args.engine)
+        run_campaign(c, tmp / f"w{key}", workers=workers, engine=args.engine, master=master)
         walls[key] = time.perf_counter() - t0
     t0 = time.perf_counter()
     for k, values in enumerate(cases(campaign)):
         run_scenario(campaign.scenario, tmp / "alone" / str(k), args.engine, overrides=overrides(campaign, values),
-                     fmu_dir=str(BUILD_DIR) if args.engine == "cosim" else None)
+                     fmu_dir=str(BUILD_DIR) if args.engine == "cosim" else None, csv=False)
     alone = time.perf_counter() - t0
     n = len(cases(campaign))
     per_case = (walls["1x2"] - walls[1]) / n   # what one more case costs the campaign
@@ -61,12 +66,17 @@ def main():
     rows = [("runs alone, one after another", alone, n)] + [
         (f"campaign, {w} worker{'s' if w > 1 else ''}", walls[w], n) for w in (1, 2)] + [
         (f"campaign, 1 worker, {2 * n} cases", walls["1x2"], 2 * n)]
+    if "2 python" in walls:
+        rows.append(("campaign, 2 workers, --master python", walls["2 python"], n))
     lines = [f"{n} cases of paper_step_faults ({args.stop:g} s, ftc and backstepping), engine {args.engine}"]
     lines += [f"{name:32s} {t:7.2f} s   {k / t:6.2f} cases/s" for name, t, k in rows]
     lines += [f"speed-up with 2 workers        {walls[1] / walls[2]:7.2f} x   (target >= 1.8 x)",
               f"a case in the campaign         {per_case:7.3f} s, run alone {alone / n:.3f} s: overhead per case "
               f"{100 * (per_case * n / alone - 1):.1f} % (target <= 5 %); once per campaign {fixed:.2f} s (the worker "
               f"processes, their imports, cases.csv, summary.md and its plot)"]
+    c_loop = (f"the C loop's throughput on 2 workers {walls['2 python'] / walls[2]:.2f} x the Python loop's "
+              "(target >= 1.3 x)") if "2 python" in walls else ""
+    lines.append(c_loop)
     print("\n".join(lines))
     if args.markdown:
         md = [f"## Campaign throughput\n\n`python benchmarks/bench_campaign.py` ({machine()}): {n} cases of "
@@ -76,7 +86,8 @@ def main():
         md.append(f"\nSpeed-up with 2 workers {walls[1] / walls[2]:.2f} x (target >= 1.8 x). A case costs the "
                   f"campaign {per_case:.3f} s against {alone / n:.3f} s alone: overhead per case "
                   f"{100 * (per_case * n / alone - 1):.1f} % (target <= 5 %); the campaign costs {fixed:.2f} s once "
-                  "(the worker processes, their imports, cases.csv, summary.md and its plot).")
+                  f"(the worker processes, their imports, cases.csv, summary.md and its plot). {c_loop[:1].upper()}"
+                  f"{c_loop[1:]}{'.' if c_loop else ''}")
         write_section(args.markdown, "bench_campaign", "\n".join(md))
 
 if __name__ == "__main__":

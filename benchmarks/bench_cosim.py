@@ -5,16 +5,20 @@ by side in one run, and the cost of single FMI calls in a C host.
                                      [--markdown docs/PERFORMANCE.md]
 
 Engines: the monolithic engine (the blocks in-process, no FMI); the project's fmpy master, Gauss-Seidel and
-Jacobi; DNV libcosim (libcosimpy) and Ecos (ecospy) on build/SupercavLoop.ssp; FMPy's own simulate_ssp on the
-same file.  Each is timed as the best of N runs (the machine has two cores and other work on it; the best run
-is the least disturbed one) and printed per step and as a ratio to the monolithic engine.  For the project's
-master the stepping loop alone is also given (without unzipping, loading and initialising the FMUs), which is
-what the ratio targets are about.  Targets: Gauss-Seidel stepping <= 2.0 x monolithic; libcosim and Ecos
-<= 4.0 x; an fmi2GetReal of all outputs or fmi2SetReal of all inputs <= 0.2 us in a C host; the sensor block,
-every sensor fault off, <= 15 % of the Gauss-Seidel stepping (the same run without it, ``LOOP.without``).
+Jacobi, with its stepping loop in C (the default, supercav_cosim/cosim/native/stepper.c) and in Python
+(``--master python``, the reference); DNV libcosim (libcosimpy, ``from_ssp_file(ssp)`` as a user loads it, so
+the SSP's ``numWorkerThreads="0"`` applies) and Ecos (ecospy) on build/SupercavLoop.ssp; FMPy's own
+simulate_ssp on the same file.  Each is timed as the best of N runs (the machine has two cores and other work
+on it; the best run is the least disturbed one) and printed per step and as a ratio to the monolithic engine.
+For the project's master the stepping loop alone is also given (without unzipping, loading and initialising
+the FMUs), which is what the ratio targets are about.  Targets (stepping, x monolithic): Gauss-Seidel with the
+C loop <= 1.4, Jacobi <= 1.5, libcosim <= 1.5, Ecos <= 2.0; an fmi2GetReal of all outputs or fmi2SetReal of
+all inputs <= 0.2 us in a C host; the sensor block, every sensor fault off, <= 15 % of the Gauss-Seidel
+stepping (the same run without it, ``LOOP.without``).
 
-The last table splits the Gauss-Seidel step into its parts, measured in this run: each FMU's doStep (the
-model's Python plus the call into it), the C-side set/get calls, and the master's own Python work.
+The last tables split a Gauss-Seidel step into its parts, measured in this run: for the C loop each FMU's FMI
+calls timed in C (a doStep is the model's Python plus the call into it), and for the Python loop each call of
+the master's methods.
 """
 import argparse
 import os
@@ -128,12 +132,24 @@ def gauss_seidel_breakdown(scenario, law, fmu_dir, steps):
         setattr(master._Instance, name, timed)
     stats = {}
     try:
-        simulate(scenario, law, "cosim", fmu_dir=fmu_dir, stats=stats)
+        simulate(scenario, law, "cosim", fmu_dir=fmu_dir, stats=stats, master="python")
     finally:
         for name, orig in originals.items():
             setattr(master._Instance, name, orig)
     per_step = {k: 1e6 * v / steps for k, v in acc.items()}
     return per_step, 1e6 * stats["loop_s"] / steps
+
+
+def c_loop_breakdown(scenario, law, fmu_dir, steps):
+    """Per step of the C loop (Gauss-Seidel), microseconds in each instance's FMI functions, timed in C."""
+    stats = {"time_calls": True}
+    simulate(scenario, law, "cosim", fmu_dir=fmu_dir, stats=stats)
+    per_step = {k: 1e6 * v / steps for k, v in stats["call_s"].items() if v > 0}
+    return per_step, 1e6 * stats["loop_s"] / steps
+
+
+TARGETS = ("stepping, x monolithic: Gauss-Seidel (C loop) <= 1.4, Jacobi (C loop) <= 1.5, libcosim <= 1.5, "
+           "Ecos <= 2.0")
 
 
 def main():
@@ -163,20 +179,25 @@ def main():
     t_mono3, _ = best_of(args.repeat, lambda: simulate(s, args.law, "monolithic", loop=without))
     rows = [("monolithic (blocks in-process)", t_mono, None),
             ("  the same without the sensor block", t_mono3, None)]
-    loop_s = {}
-    for coupling, loop, name in (("gauss-seidel", LOOP, "gauss-seidel"),
-                                 ("gauss-seidel", without, "  gauss-seidel without the sensor block"),
-                                 ("jacobi", LOOP, "jacobi")):
+    loop_s, identical = {}, {}
+    for coupling, loop, name, master_loop in (
+            ("gauss-seidel", LOOP, "gauss-seidel", "c"),
+            ("gauss-seidel", without, "  gauss-seidel without the sensor block", "c"),
+            ("jacobi", LOOP, "jacobi", "c"),
+            ("gauss-seidel", LOOP, "gauss-seidel, Python loop (--master python)", "python"),
+            ("gauss-seidel", without, "  gauss-seidel, Python loop, without the sensor block", "python"),
+            ("jacobi", LOOP, "jacobi, Python loop", "python")):
         loops = []
 
         def cosim():
             stats = {}
-            out = simulate(s, args.law, "cosim", coupling=coupling, fmu_dir=fmu_dir, stats=stats, loop=loop)
+            out = simulate(s, args.law, "cosim", coupling=coupling, fmu_dir=fmu_dir, stats=stats, loop=loop,
+                           master=master_loop)
             loops.append(stats["loop_s"])
             return out
         t, out = best_of(args.repeat, cosim)
         if loop is LOOP and coupling == "gauss-seidel":
-            identical = bool((out.data == mono.data).all())
+            identical[master_loop] = bool((out.data == mono.data).all())
         loop_s[name] = min(loops)
         rows.append((f"project master, {name.strip()}" if loop is LOOP else name, t, min(loops)))
     sensor_cost = loop_s["gauss-seidel"] / loop_s["  gauss-seidel without the sensor block"] - 1
@@ -202,13 +223,14 @@ def main():
         print(f"{name:34s} {t:8.3f} {1e6 * t / steps:8.1f} {t / t_mono:6.2f}   {extra}")
         md.append(f"| {name.strip()} | {t:.3f} | {1e6 * t / steps:.1f} | {t / t_mono:.2f} | "
                   + (f"{1e6 * loop / steps:.1f} | {loop / t_mono:.2f} |" if loop else " | |"))
-    print(f"Gauss-Seidel results identical to the monolithic engine: {identical}")
+    same = ", ".join(f"{m} loop {v}" for m, v in identical.items())
+    print(f"Gauss-Seidel results identical to the monolithic engine: {same}")
     print(f"the sensor block (every sensor fault off) adds {100 * sensor_cost:.1f} % to the Gauss-Seidel stepping "
           f"(target <= 15 %) and {100 * (t_mono / t_mono3 - 1):.1f} % to the monolithic engine")
-    print("targets: Gauss-Seidel stepping <= 2.0 x; libcosim, Ecos <= 4.0 x (libcosim, Ecos and FMPy are timed for "
-          "stepping only; the project's wall time includes loading the FMUs)")
-    md.append(f"\nGauss-Seidel results identical to the monolithic engine: {identical}. Targets: Gauss-Seidel "
-              "stepping <= 2.0 x; libcosim, Ecos <= 4.0 x. The sensor block, every sensor fault off, adds "
+    print(f"targets: {TARGETS} (libcosim, Ecos and FMPy are timed for stepping only; the project's wall time "
+          "includes loading the FMUs)")
+    md.append(f"\nGauss-Seidel results identical to the monolithic engine: {same}. Targets: {TARGETS}. "
+              "The sensor block, every sensor fault off, adds "
               f"{100 * sensor_cost:.1f} % to the Gauss-Seidel stepping (target <= 15 %) and "
               f"{100 * (t_mono / t_mono3 - 1):.1f} % to the monolithic engine.\n")
 
@@ -221,11 +243,30 @@ def main():
               f"  doStep {f['step']:6.2f}")
         md.append(f"| {model} | {f['set']:.3f} | {f['n_in']} | {f['get']:.3f} | {f['n_out']} | {f['step']:.2f} |")
 
+    c_per_step, c_loop_us = c_loop_breakdown(s, args.law, fmu_dir, steps)
+    print(f"\nWhere a step of the C loop goes (us per step; each FMI call timed in C: the loop took {c_loop_us:.1f} us "
+          f"a step so, against {1e6 * loop_s['gauss-seidel'] / steps:.1f} untimed)")
+    md += [f"\n## Where a step of the C loop goes\n\nMicroseconds per step, Gauss-Seidel, each FMI call timed in "
+           f"stepper.c (the loop took {c_loop_us:.1f} us a step so, against {1e6 * loop_s['gauss-seidel'] / steps:.1f} "
+           "untimed). A doStep is the FMU's model in Python plus the call into it; an fmi2GetReal includes the "
+           "re-read, after the inputs are set, of outputs with direct feedthrough (the plant's alpha_c and alpha_f), "
+           "which runs the FMU's output function in Python; the rest is the C loop's own work and its return to "
+           "Python between chunks.\n", "| instance | call | us per step |", "|---|---|---|"]
+    for (inst, function), us in c_per_step.items():
+        print(f"  {inst:10s} {function:16s} {us:6.2f}")
+        md.append(f"| {inst} | {function} | {us:.2f} |")
+    in_calls = sum(c_per_step.values())
+    print(f"  {'all FMI calls':27s} {in_calls:6.2f}; the rest {c_loop_us - in_calls:6.2f}; the monolithic step "
+          f"{1e6 * t_mono / steps:.2f}")
+    md.append(f"\nAll FMI calls {in_calls:.2f} us, of which doStep {sum(v for k, v in c_per_step.items() if k[1] == 'fmi2DoStep'):.2f} us; "
+              f"the rest {c_loop_us - in_calls:.2f} us; the monolithic step {1e6 * t_mono / steps:.2f} us.")
+
     per_step, loop_us = gauss_seidel_breakdown(s, args.law, fmu_dir, steps)
-    print(f"\nWhere a Gauss-Seidel step goes (us per step, each call timed: the loop took {loop_us:.1f} us a step "
-          f"so, against {1e6 * loop_s['gauss-seidel'] / steps:.1f} untimed)")
-    md += [f"\n## Where a Gauss-Seidel step goes\n\nMicroseconds per step, each call timed (which adds about "
-           f"1 us a call: the loop took {loop_us:.1f} us a step so, against {1e6 * loop_s['gauss-seidel'] / steps:.1f} "
+    python_untimed = 1e6 * loop_s["gauss-seidel, Python loop (--master python)"] / steps
+    print(f"\nWhere a step of the Python loop goes (us per step, each call timed: the loop took {loop_us:.1f} us a "
+          f"step so, against {python_untimed:.1f} untimed)")
+    md += [f"\n## Where a step of the Python loop goes\n\n`--master python`, microseconds per step, each call timed "
+           f"(which adds about 1 us a call: the loop took {loop_us:.1f} us a step so, against {python_untimed:.1f} "
            "untimed).\n", "| instance | call | us per step |", "|---|---|---|"]
     for (inst, kind), us in sorted(per_step.items()):
         print(f"  {inst:10s} {kind:16s} {us:6.2f}")

@@ -1,7 +1,7 @@
 """Fault campaigns: many runs of one scenario over a grid of values and random draws, locally or on Dask.
 
     python -m supercav_cosim.campaign CAMPAIGN --out DIR [--workers N] [--scheduler ADDRESS]
-        [--engine cosim|monolithic] [--keep-trajectories] [--quiet]
+        [--engine cosim|monolithic] [--master c|python] [--keep-trajectories] [--quiet]
     python -m supercav_cosim.campaign [CAMPAIGN] --summary DIR
     python -m supercav_cosim.campaign --list
 
@@ -345,7 +345,7 @@ def case_id(values: Mapping[str, Any]) -> str:
 # Running
 # ---------------------------------------------------------------------------------------------
 def run_case(campaign: Campaign, values: Mapping[str, Any], out: Path, engine: str, keep_trajectories: bool,
-             fmu_dir: str | None) -> str:
+             fmu_dir: str | None, master: str = "c") -> str:
     """Run one case (every law) into ``out/cases/<case>/``, atomically; return its id.  Runs in a worker."""
     from .run import run_scenario
 
@@ -357,7 +357,8 @@ def run_case(campaign: Campaign, values: Mapping[str, Any], out: Path, engine: s
     try:
         laws = f"simulation.laws={json.dumps(list(campaign.laws))}"
         folder = run_scenario(campaign.scenario, tmp, engine, overrides=overrides(campaign, values) + [laws],
-                              quiet=True, fmu_dir=fmu_dir, source=campaign.scenario_source)
+                              quiet=True, fmu_dir=fmu_dir, source=campaign.scenario_source, master=master,
+                              csv=keep_trajectories)
         metrics = json.loads((folder / "metrics.json").read_text(encoding="utf-8"))
         metrics["case"] = {"id": cid, "values": dict(values)}
         for f in folder.iterdir():
@@ -437,13 +438,15 @@ def write_table(campaign: Campaign, out: Path, all_cases: list[dict[str, Any]]) 
 
 
 def _worker_case(args):
-    campaign, values, out, engine, keep, fmu_dir = args
-    return run_case(campaign, values, Path(out), engine, keep, fmu_dir)
+    campaign, values, out, engine, keep, fmu_dir, master = args
+    return run_case(campaign, values, Path(out), engine, keep, fmu_dir, master)
 
 
 def run_campaign(campaign: Campaign, out: str | Path, workers: int | None = None, scheduler: str | None = None,
-                 engine: str = "cosim", keep_trajectories: bool = False, quiet: bool = True) -> tuple[int, int]:
-    """Run every case not yet finished in ``out``; return (finished, failed).
+                 engine: str = "cosim", keep_trajectories: bool = False, quiet: bool = True,
+                 master: str = "c") -> tuple[int, int]:
+    """Run every case not yet finished in ``out``; return (finished, failed).  ``master``: the co-simulation's
+    stepping loop (:func:`~.loop.simulate`).
 
     Raises
     ------
@@ -471,7 +474,7 @@ def run_campaign(campaign: Campaign, out: str | Path, workers: int | None = None
         fmu_dir = str(BUILD_DIR)
         if not fmus_are_current(fmu_dir):
             build_fmus(fmu_dir)
-    jobs = [(campaign, v, str(out), engine, keep_trajectories, fmu_dir) for v in todo]
+    jobs = [(campaign, v, str(out), engine, keep_trajectories, fmu_dir, master) for v in todo]
     failed = 0
     progress = _progress(len(all_cases), len(all_cases) - len(todo), quiet)
     try:
@@ -690,6 +693,8 @@ def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.campaign") -> int:
+    from .cosim.master import MASTERS
+
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("campaign", nargs="?", metavar="CAMPAIGN",
                    help="a campaign file, or the name of a shipped campaign (--list)")
@@ -698,6 +703,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.ca
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: the cores)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask distributed cluster")
     p.add_argument("--engine", choices=("cosim", "monolithic"), default="cosim")
+    p.add_argument("--master", choices=MASTERS, default="c",
+                   help="the co-simulation's stepping loop: in C (default) or in Python (the reference)")
     p.add_argument("--keep-trajectories", action="store_true")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--summary", metavar="DIR", help="redraw DIR/summary.md and its plots from DIR/cases.csv (of "
@@ -716,7 +723,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.ca
             raise CampaignError(args.campaign, "--workers", args.workers, "expected a number >= 1")
         campaign = load_campaign(args.campaign)
         done, failed = run_campaign(campaign, args.out, args.workers, args.scheduler, args.engine,
-                                    args.keep_trajectories, args.quiet)
+                                    args.keep_trajectories, args.quiet, args.master)
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

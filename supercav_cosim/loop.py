@@ -64,7 +64,7 @@ def loop_system(scenario: Scenario, law: str, fmu_dir: str | Path, loop: LoopDes
 
 def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str | None = None,
              fmu_dir: str | Path | None = None, progress: bool = False, stats: dict | None = None,
-             loop: LoopDescription = LOOP) -> Trajectory:
+             loop: LoopDescription = LOOP, master: str = "c") -> Trajectory:
     """Run the closed loop of ``scenario`` with control law ``law`` through ``engine``.
 
     Parameters
@@ -86,6 +86,8 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
     loop : LoopDescription, optional
         The loop to run (default :data:`~.loop_description.LOOP`; ``LOOP.without("sensors")`` is the loop
         without its sensor block).
+    master : {"c", "python"}
+        The co-simulation master's stepping loop (:func:`~.cosim.master.run_system`); the same bytes either way.
 
     Returns
     -------
@@ -115,7 +117,7 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
     try:
         return run_system(loop_system(scenario, law, fmu_dir, loop), scenario.start, scenario.stop, scenario.step,
                           scenario.event_times(), coupling or scenario.coupling, record=loop.columns()[1:],
-                          progress=progress, stats=stats)
+                          progress=progress, stats=stats, master=master)
     except StepFailed as e:
         for message in e.messages:
             found = _ENVELOPE_MESSAGE.search(message)

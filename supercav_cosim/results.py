@@ -81,8 +81,9 @@ def _remove_leftovers(out_dir: Path, name: str) -> None:
 
 def write_results(out_dir: str | Path, scenario: Scenario, trajectories: Mapping[str, Trajectory],
                   extra: Mapping[str, Any] | None = None, outcomes: Mapping[str, Mapping[str, Any]] | None = None,
-                  also: Callable[[Path], Any] | None = None) -> Path:
-    """Write ``out_dir/<scenario>/<law>.csv`` and ``metrics.json``; return the result folder.
+                  also: Callable[[Path], Any] | None = None, csv: bool = True) -> Path:
+    """Write ``out_dir/<scenario>/<law>.csv`` (unless ``csv`` is false: a campaign that keeps no
+    trajectories) and ``metrics.json``; return the result folder.
 
     Everything goes to a temporary folder beside the target (``.<scenario>.<pid>.*``), which then takes the
     target's place in one atomic exchange, so a run killed at any moment leaves either the old results or the
@@ -98,7 +99,8 @@ def write_results(out_dir: str | Path, scenario: Scenario, trajectories: Mapping
         metrics: dict[str, Any] = {"scenario": scenario.source, "description": scenario.description,
                                    "step": scenario.step, "stop": scenario.stop, **(extra or {}), "laws": {}}
         for law, traj in trajectories.items():
-            write_csv(tmp / f"{law}.csv", traj)
+            if csv:
+                write_csv(tmp / f"{law}.csv", traj)
             metrics["laws"][law] = {**(outcomes or {}).get(law, {"outcome": "ok"}), **law_metrics(traj, scenario, law)}
         (tmp / "metrics.json").write_text(json.dumps(_clean(metrics), indent=2) + "\n", encoding="utf-8")
         if also is not None:

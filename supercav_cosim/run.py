@@ -1,7 +1,8 @@
 """Command line: run scenarios and write results.
 
     python -m supercav_cosim.run SCENARIO [SCENARIO ...] --out DIR
-        [--engine cosim|monolithic] [--coupling gauss-seidel|jacobi] [--set key=value ...] [--quiet]
+        [--engine cosim|monolithic] [--coupling gauss-seidel|jacobi] [--master c|python] [--set key=value ...]
+        [--quiet]
     python -m supercav_cosim.run --list
 
 A SCENARIO is a file or the name of a shipped scenario (``--list`` shows them, with the campaigns).
@@ -18,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+from .cosim.master import MASTERS
 from .cosim.system import CosimError
 from .fmi.build import BuildError
 from .catalog import listing
@@ -42,6 +44,9 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     p.add_argument("--fmu-dir", default=None, metavar="DIR", help="where the FMUs are (default: ./build)")
     p.add_argument("--coupling", choices=COUPLINGS, default=None,
                    help="co-simulation coupling order (default: the scenario's, else gauss-seidel)")
+    p.add_argument("--master", choices=MASTERS, default="c",
+                   help="the co-simulation's stepping loop: in C (default) or in Python (the reference); the same "
+                        "results to the bit")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set plant.sigma=0.031 (repeatable)")
     p.add_argument("--plot", action="store_true", help="also write DIR/<scenario>/<scenario>.png: the states "
@@ -52,7 +57,8 @@ def _parser(prog: str) -> argparse.ArgumentParser:
 
 def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupling: str | None = None,
                  overrides: list[str] | tuple[str, ...] = (), quiet: bool = True,
-                 fmu_dir: str | Path | None = None, plot: bool = False, source: str | None = None) -> Path:
+                 fmu_dir: str | Path | None = None, plot: bool = False, source: str | None = None,
+                 master: str = "c", csv: bool = True) -> Path:
     """Load a scenario, simulate every one of its laws and write the results.
 
     Parameters
@@ -75,6 +81,10 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
         Also write ``<scenario>.png`` (report.scenario_figure) into the result folder.
     source : str, optional
         How metrics.json names the scenario (default: ``path`` as given, or the shipped name).
+    master : {"c", "python"}
+        The co-simulation's stepping loop (:func:`~.loop.simulate`).
+    csv : bool
+        Write each law's trajectory as ``<law>.csv`` (a campaign that keeps no trajectories does not).
 
     Returns
     -------
@@ -98,17 +108,18 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
             print(f"{scenario.name}: {law}, {coupling} co-simulation", file=sys.stderr)
         try:
             trajectories[law] = simulate(scenario, law, engine, coupling=coupling, fmu_dir=fmu_dir,
-                                         progress=not quiet)
+                                         progress=not quiet, master=master)
             outcomes[law] = {"outcome": "ok"}
         except Diverged as d:
             trajectories[law] = d.trajectory
             outcomes[law] = {"outcome": "diverged", "diverged_at": d.time, "reason": d.reason}
     extra = {"engine": engine, "coupling": coupling if engine == "cosim" else None,
+             "master": master if engine == "cosim" else None,
              "wall_time_s": round(time.perf_counter() - t0, 3)}
     def figure(folder: Path) -> None:
         from .report import scenario_figure
         scenario_figure(folder / f"{scenario.name}.png", scenario, trajectories, outcomes)
-    return write_results(out, scenario, trajectories, extra, outcomes, also=figure if plot else None)
+    return write_results(out, scenario, trajectories, extra, outcomes, also=figure if plot else None, csv=csv)
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.run") -> int:
@@ -123,7 +134,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.ru
     try:
         for path in args.scenarios:
             folder = run_scenario(path, args.out, args.engine, args.coupling, args.set, args.quiet, args.fmu_dir,
-                                  args.plot)
+                                  args.plot, master=args.master)
             if not args.quiet:
                 print(f"{path}: results in {folder}/")
             for law, m in json.loads((folder / "metrics.json").read_text(encoding="utf-8"))["laws"].items():

@@ -66,6 +66,18 @@ def test_ssp_validates_against_the_ssp_1_0_schema(system_dir):
         assert needle in text
 
 
+def test_the_ssp_asks_libcosim_for_no_worker_threads(system_dir):
+    """libcosim's fixed-step algorithm hands each step to a worker thread unless numWorkerThreads="0"
+    (docs/FMUS.md); the annotation and the comment saying why are in the SSD that from_ssp_file(path) reads."""
+    from lxml import etree
+    root = etree.fromstring(zipfile.ZipFile(system_dir / "SupercavLoop.ssp").read("SystemStructure.ssd"))
+    ns = {"osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
+    [algorithm] = root.findall(".//osp:Algorithm", ns)
+    [fixed] = algorithm.findall("osp:FixedStepAlgorithm", ns)
+    assert fixed.get("numWorkerThreads") == "0" and fixed.get("baseStepSize") == "0.001"
+    assert any(isinstance(c, etree._Comment) and "numWorkerThreads" in c.text for c in algorithm)
+
+
 def test_project_master_runs_the_same_ssp(system_dir, jacobi, tmp_path):
     system, start, stop, step = read_ssp(system_dir / "SupercavLoop.ssp", tmp_path / "x")
     assert [c.name for c in system.components] == LOOP.names

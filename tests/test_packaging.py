@@ -68,6 +68,7 @@ def test_the_wheel_carries_the_slaves_the_scenarios_and_the_native_sources(insta
         files = sorted(p.name for p in (ROOT / rel).glob("*.*"))
         assert files and all(f"supercav_cosim/_shipped/{rel}/{f}" in names for f in files), rel
     assert "supercav_cosim/fmi/native/fmu_shim.c" in names
+    assert "supercav_cosim/cosim/native/stepper.c" in names   # the C master compiles it on first use
     assert not any(n.startswith(("build/", "results/", "tests/")) for n in names)
 
 

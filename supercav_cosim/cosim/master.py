@@ -16,6 +16,12 @@ Algorithm:
   Boolean is recorded), with value references resolved once and the value buffers allocated once.  Every
   status is checked by :func:`~.fmi2.check_status`.
 
+The stepping loop runs in C by default (:mod:`.stepper`, ``native/stepper.c``: the same calls in the same
+order on the same buffers, so the same bytes); ``master="python"`` runs it in Python, the reference.  Either
+way a Ctrl-C (SIGINT) during the steps is held while the FMUs' own Python runs (which would otherwise turn it
+into a failed fmi2DoStep) and raised as KeyboardInterrupt between steps (Python) or between chunks of steps
+of about 0.1 s (C).
+
 Recording, row k at t_k: a *sampled* component (all of its Real outputs have variability discrete, a
 zero-order-hold block) is read after its doStep(t_k), giving the value it holds over [t_k, t_k+1); any other
 component is read before its doStep(t_k), after its inputs are set.  At the final time sampled components
@@ -26,8 +32,10 @@ from __future__ import annotations
 import atexit
 import ctypes
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time as _time
 from pathlib import Path
 from typing import Sequence
@@ -37,9 +45,13 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
 
 from .fmi2 import FMI2_DISCARD, FMI2_OK, FmiCallError, check_status
+from .stepper import CStepper
 from .system import Component, CosimError, StepFailed, System
 from .timegrid import communication_points
 from .trajectory import Trajectory
+
+#: the stepping loops: in C (the default) or in Python (the reference)
+MASTERS = ("c", "python")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -220,7 +232,7 @@ def _raw_function(function):
 
 def run_system(system: System, start: float, stop: float, step: float, events: Sequence[float] = (),
                coupling: str = "gauss-seidel", record: Sequence[str] | None = None,
-               progress: bool = False, stats: dict | None = None) -> Trajectory:
+               progress: bool = False, stats: dict | None = None, master: str = "c") -> Trajectory:
     """Co-simulate ``system`` from ``start`` to ``stop`` and return the recorded outputs.
 
     Parameters
@@ -242,7 +254,11 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
         Print the simulated time and speed to stderr about once a second.
     stats : dict, optional
         Receives ``steps``, ``fmi_calls_per_step`` (set/get/doStep in the stepping loop) and ``loop_s``, the wall
-        time of the stepping loop alone (without loading and initialising the FMUs).
+        time of the stepping loop alone (without loading and initialising the FMUs).  Given with
+        ``time_calls`` true, the C loop also times each FMI call: ``call_s`` maps (instance, function) to
+        seconds.
+    master : {"c", "python"}
+        The stepping loop in C (:mod:`.stepper`) or in Python; both give the same bytes.
 
     Returns
     -------
@@ -260,6 +276,8 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
     """
     if coupling not in ("gauss-seidel", "jacobi"):
         raise CosimError(f"unknown coupling {coupling!r}")
+    if master not in MASTERS:
+        raise CosimError(f"unknown master {master!r} (expected one of {MASTERS})")
     names = [c.name for c in system.components]
     if len(set(names)) != len(names):
         raise CosimError(f"duplicate component names in {names}")
@@ -278,7 +296,7 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
         if record is None:
             record = [f"{n}.{v.name}" for n, i in insts.items() for v in i.md.modelVariables
                       if v.causality == "output"]
-        return _run(insts, system, grid, coupling, list(record), progress, stats)
+        return _run(insts, system, grid, coupling, list(record), progress, stats, master)
     except StepFailed as e:
         e.messages = list(messages)
         if messages:
@@ -296,7 +314,7 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
 
 
 def _run(insts: dict[str, _Instance], system: System, grid: list[float], coupling: str, record: list[str],
-         progress: bool, stats: dict | None) -> Trajectory:
+         progress: bool, stats: dict | None, master: str) -> Trajectory:
     order = [insts[c.name] for c in system.components]
     # what each component must read (connections + recorded) and write (connections)
     reads: dict[str, list[str]] = {n: [] for n in insts}
@@ -364,35 +382,134 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
         inst.call("fmi2ExitInitializationMode")
         inst.read_outputs()
 
-    continuous = [i for i in order if not i.sampled]
     ticker = _Progress(grid[-1] - t0) if progress else None
-    step_fn = _gauss_seidel_step if coupling == "gauss-seidel" else _jacobi_step
-    loop_start = _time.perf_counter()
-    for k in range(len(grid) - 1):
-        t = grid[k]
-        h = grid[k + 1] - t
-        try:
-            step_fn(order, continuous, ctypes.c_double(t), ctypes.c_double(h))
-        except FmiCallError as e:
-            if e.function != "fmi2DoStep":
-                raise CosimError(f"step at t = {t:g} failed: {e}") from None
-            # the run ends here: the rows up to t_k (values a component had not given for t_k yet are its
-            # previous ones) are a result, for the caller to judge
-            store_row()
-            raise StepFailed(f"step at t = {t:g} failed: {e}", assemble(k + 1), t, e.instance, []) from None
-        except Exception as e:
-            raise CosimError(f"step at t = {t:g} failed: {e}") from None
-        store_row()
-        if ticker:
-            ticker.update(t + h - t0)
     if stats is not None:
-        stats["loop_s"] = _time.perf_counter() - loop_start
         stats["steps"] = len(grid) - 1
         stats["fmi_calls_per_step"] = sum(i.calls_per_step() for i in order)
+    with _HeldInterrupt() as interrupt:
+        if master == "c":
+            return _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, stats)
+        continuous = [i for i in order if not i.sampled]
+        step_fn = _gauss_seidel_step if coupling == "gauss-seidel" else _jacobi_step
+        loop_start = _time.perf_counter()
+        for k in range(len(grid) - 1):
+            t = grid[k]
+            h = grid[k + 1] - t
+            try:
+                step_fn(order, continuous, ctypes.c_double(t), ctypes.c_double(h))
+            except FmiCallError as e:
+                if e.function != "fmi2DoStep":
+                    raise CosimError(f"step at t = {t:g} failed: {e}") from None
+                # the run ends here: the rows up to t_k (values a component had not given for t_k yet are its
+                # previous ones) are a result, for the caller to judge
+                store_row()
+                raise StepFailed(f"step at t = {t:g} failed: {e}", assemble(k + 1), t, e.instance, []) from None
+            except Exception as e:
+                raise CosimError(f"step at t = {t:g} failed: {e}") from None
+            store_row()
+            if interrupt.pending:
+                interrupt.deliver()
+            if ticker:
+                ticker.update(t + h - t0)
+        if stats is not None:
+            stats["loop_s"] = _time.perf_counter() - loop_start
     for inst in continuous:  # the final row: the values after the last step, with the inputs of that step
         inst.record_latest()
     store_row()
     return assemble(len(grid))
+
+
+#: the C loop returns to Python about this often (s of wall time): progress, and Ctrl-C, are seen then
+_C_CHUNK_SECONDS = 0.1
+
+
+def _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, stats) -> Trajectory:
+    """The stepping loop of :func:`_run` in C (:class:`~.stepper.CStepper`), in chunks of about
+    :data:`_C_CHUNK_SECONDS`; failures are raised as the Python loop raises them."""
+    timed = bool(stats and stats.get("time_calls"))
+    stepper = CStepper(order, [inst.sources for inst in order], coupling == "jacobi", grid, timed)
+    where = {}
+    for inst, offset in zip(order, stepper.offsets):
+        where.update({f"{inst.name}.{v}": offset + j for j, v in enumerate(reads[inst.name])})
+        where.update({f"{inst.name}.{v}": offset + inst.n_out + j for j, v in enumerate(bools[inst.name])})
+    columns = [where[col] for col in record]
+
+    def assemble(rows: int) -> Trajectory:
+        data = np.empty((rows, 1 + len(record)))
+        data[:, 0] = grid[:rows]
+        data[:, 1:] = stepper.rows[:rows, columns]
+        return Trajectory(["time"] + record, data)
+
+    steps, k, chunk = len(grid) - 1, 0, 16
+    loop_start = _time.perf_counter()
+    while k < steps:
+        end = min(steps, k + chunk)
+        chunk_start = _time.perf_counter()
+        k += stepper.run(k, end)
+        if k < end:
+            failure = stepper.failure
+            inst, function = order[failure.component], stepper.failed_function()
+            t, h = grid[k], grid[k + 1] - grid[k]
+            detail = f"({t:.17g}, {h:.17g})" if function == "fmi2DoStep" else ""
+            try:
+                check_status(failure.status, inst.name, function, detail)
+            except FmiCallError as e:
+                if function != "fmi2DoStep":
+                    raise CosimError(f"step at t = {t:g} failed: {e}") from None
+                raise StepFailed(f"step at t = {t:g} failed: {e}", assemble(k + 1), t, e.instance, []) from None
+        if interrupt.pending:
+            interrupt.deliver()
+        if ticker:
+            ticker.update(grid[k] - grid[0])
+        # the next chunk is sized on this one's speed, growing at most fourfold
+        elapsed = _time.perf_counter() - chunk_start
+        chunk = max(1, min(4 * chunk, int(chunk * _C_CHUNK_SECONDS / max(elapsed, 1e-9))))
+    if stats is not None:
+        stats["loop_s"] = _time.perf_counter() - loop_start
+        if timed:
+            stats["call_s"] = {(order[i].name, f): sec for (i, f), sec in stepper.call_seconds().items()}
+    stepper.final_row()
+    return assemble(len(grid))
+
+
+class _HeldInterrupt:
+    """Hold SIGINT while the steps run, for :meth:`deliver` to raise between steps.
+
+    A SIGINT handled while an FMU's Python code runs in this process would raise KeyboardInterrupt inside the
+    FMU, which pythonfmu turns into fmi2Error: the run would end as a failed step (or a divergence) instead
+    of an interruption.  So the handler only notes it; :meth:`deliver` puts the previous handler back and
+    raises the signal again, for it to act (KeyboardInterrupt by default).  Only the main thread can set a
+    handler; elsewhere this does nothing (signals are handled in the main thread).
+    """
+
+    def __init__(self):
+        self.pending = False
+        self._previous = None
+
+    def __enter__(self):
+        # a handler installed from C cannot be put back from Python (getsignal gives None): left alone
+        if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is not None:
+            self._previous = signal.signal(signal.SIGINT, self._note)
+        return self
+
+    def _note(self, signum, frame):
+        self.pending = True
+
+    def _restore(self):
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+    def deliver(self):
+        self._restore()
+        self.pending = False
+        signal.raise_signal(signal.SIGINT)
+
+    def __exit__(self, exc_type, exc, tb):
+        if self.pending:   # a Ctrl-C held until the end of the steps (or a failure) is still delivered
+            self.deliver()
+        self._restore()
+        return False
 
 
 def _gauss_seidel_step(order, continuous, t, h):

@@ -86,6 +86,17 @@ def _connectors(parent, fmu: Path) -> None:
             t.set("unit", v.unit)
 
 
+#: libcosim's fixed-step algorithm steps the FMUs on this many worker threads (its default: one).  The FMUs
+#: run Python under one interpreter lock, so workers cannot step them in parallel; each step handed to a worker
+#: and back costs two cross-core wake-ups, about 100 us on a 2-core machine (docs/PERFORMANCE.md).  With 0
+#: libcosim steps them on the calling thread.  libcosim's OSP reader (OspSystemStructure.xml) has no such
+#: setting; libcosimpy's ``from_ssp_file(path, step_size=...)`` ignores this annotation, ``from_ssp_file(path)``
+#: honours it.
+LIBCOSIM_WORKER_THREADS = 0
+LIBCOSIM_WORKER_THREADS_WHY = (" numWorkerThreads=\"0\": libcosim steps the FMUs on its own thread. They run Python under "
+                               "one interpreter lock, so worker threads cannot step them in parallel and each step "
+                               "handed to a worker costs two cross-core wake-ups (about 100 us on 2 cores). ")
+
 #: Every component's parameter set has this name, so that Ecos, which groups the sets of all components by
 #: name, sees one system-wide set (``init(parameter_set="scenario")``); libcosim takes each component's first.
 PARAMETER_SET = "scenario"
@@ -123,7 +134,9 @@ def system_structure(system: System, name: str, start: float, stop: float, step:
     annotations = etree.SubElement(de, _q(SSD, "Annotations"))
     ann = etree.SubElement(annotations, _q(SSC, "Annotation"), type="com.opensimulationplatform")
     alg = etree.SubElement(ann, _q(OSP_ANNOTATION, "Algorithm"))
-    etree.SubElement(alg, _q(OSP_ANNOTATION, "FixedStepAlgorithm"), baseStepSize=repr(float(step)))
+    alg.append(etree.Comment(LIBCOSIM_WORKER_THREADS_WHY))
+    etree.SubElement(alg, _q(OSP_ANNOTATION, "FixedStepAlgorithm"), baseStepSize=repr(float(step)),
+                     numWorkerThreads=str(LIBCOSIM_WORKER_THREADS))
     return root
 
 
