@@ -16,7 +16,11 @@ declares the FMI variables from the block's declarations and gives every FMU the
   and leaves the instance in an error state, in which doStep refuses to run;
 * outputs are available in initialisation mode and follow the inputs set there, so a master can exchange
   values before the first step; after each step every output is in the buffer;
-* get/set FMU state covers the whole internal state (the buffer, time, block memory), serialised as JSON.
+* get/set FMU state covers the whole internal state (the buffer, time, block memory), serialised as JSON
+  behind the shim's header (format, GUID, length, checksum: fmu_shim.c).  Serialized bytes are untrusted:
+  :meth:`BlockSlave.check_state_bytes` and fmi2SetFMUstate check a state whole (shape, finite times, every
+  value within its variable's bounds, the block memory's shape) before anything changes, and refuse a bad
+  one with fmi2Error and a message naming what is wrong.
 
 This module runs inside the FMUs (it is vendored with ``model/``): standard library, pythonfmu and
 ``model/`` only.  The slave modules import :class:`BlockSlave` *as* ``Fmi2Slave`` (``class X(Fmi2Slave):``)
@@ -57,6 +61,33 @@ TIME_RELATIVE_TOLERANCE = 1e-9
 MODES = ("instantiated", "initialization", "step", "error", "terminated")
 #: the mode slot's value in step mode, which every step and every refresh reads
 _STEP = float(MODES.index("step"))
+#: the keys of a serialized state (:meth:`BlockSlave._get_fmu_state`)
+STATE_KEYS = ("buffer", "time", "start_time", "memory")
+
+
+class InvalidState(ValueError):
+    """An FMU state (decoded from untrusted bytes) this instance cannot take; the message says why."""
+
+
+def _number(v: Any) -> bool:
+    return type(v) in (int, float)
+
+
+def _holds_nan(tree: Any) -> bool:
+    """A decoded JSON value (lists, objects, None, numbers, booleans, strings) holds a NaN somewhere.  (A
+    block's memory may hold infinities: a monitor's rate not yet seen.)"""
+    stack = [tree]   # no recursion: the tree's depth is the input's
+    while stack:
+        v = stack.pop()
+        if isinstance(v, dict):
+            stack.extend(v.values())
+        elif isinstance(v, list):
+            stack.extend(v)
+        elif type(v) is float and math.isnan(v):
+            return True
+    return False
+
+
 #: the native shim's Python module, by shim path (one per FMU binary)
 _SHIM_MODULES: dict[str, Any] = {}
 #: references to the slave modules' globals, one per class statement run (see BlockSlave.__init_subclass__)
@@ -67,10 +98,11 @@ def _variable(kind: type, name: str, **kw):
     return {float: Real, int: Integer, bool: Boolean}[kind](name, **kw)
 
 
-def _shared_buffer(resources: str | None, model: str, size: int, step, refresh):
+def _shared_buffer(resources: str | None, model: str, size: int, step, refresh, check_state):
     """(the native shim's value buffer of this instance, the shim's module), or a local buffer and None where
-    there is no shim (the build).  The shim then calls ``step(t, h)`` for fmi2DoStep and ``refresh()`` before
-    it answers a get of outputs that may be stale, directly rather than through pythonfmu's export layer."""
+    there is no shim (the build).  The shim then calls ``step(t, h)`` for fmi2DoStep, ``refresh()`` before
+    it answers a get of outputs that may be stale, and ``check_state(payload)`` before a serialized state is
+    decoded, directly rather than through pythonfmu's export layer."""
     if resources:
         shim = Path(resources).parent / "binaries" / "linux64" / f"{model}.so"
         module = _SHIM_MODULES.get(str(shim))
@@ -81,7 +113,7 @@ def _shared_buffer(resources: str | None, model: str, size: int, step, refresh):
             spec = importlib.util.spec_from_file_location("_supercav_shim", str(shim), loader=loader)
             module = _SHIM_MODULES[str(shim)] = importlib.util.module_from_spec(spec)
         if module is not None:
-            view = module.attach(8 * size, step, refresh)
+            view = module.attach(8 * size, step, refresh, check_state)
             if view is not None:
                 return view.cast("d"), module
     return memoryview(bytearray(8 * size)).cast("d"), None
@@ -143,7 +175,7 @@ class BlockSlave(Fmi2Slave):
         # outputs, then the stale flag (0), written into the buffer in one call
         self._pack_outputs = struct.Struct(f"{n - self._out_lo}d").pack_into
         self._buf, self._shim = _shared_buffer(kwargs.get("resources"), type(self).__name__, n + 2, self.do_step,
-                                               self._refresh_outputs)
+                                               self._refresh_outputs, self.check_state_bytes)
         starts = [s.default for s in block.PARAMETERS] + [s.start for s in block.INPUTS + block.OUTPUTS]
         for vr, start in enumerate(starts):
             self._buf[vr] = float(start)
@@ -324,23 +356,101 @@ class BlockSlave(Fmi2Slave):
             "buffer": self._buf.tolist(), "time": self.time, "start_time": self.start_time,
             "memory": self.model.state() if self.model is not None else None}))
 
-    def _set_fmu_state(self, state: dict) -> None:
-        def restore():
-            buf = self._buf
-            for i, v in enumerate(state["buffer"]):
-                buf[i] = v
-            self.time = state["time"]
-            self.start_time = state["start_time"]
-            self.model = None
-            if state["memory"] is not None:
-                self.model = self.block.from_values(self.parameter_values(), self.start_time)
-                self.model.restore(state["memory"])
-        self._guard("fmi2SetFMUstate", restore)
+    def _set_fmu_state(self, state: Any) -> None:
+        # everything is checked, and the block memory restored into a new block, before anything changes
+        try:
+            buffer, time, start_time, model = self._checked_state(state)
+        except InvalidState as e:
+            self.error(f"fmi2SetFMUstate: {e}; the instance is unchanged")
+            return
+        except Exception as e:  # noqa: BLE001 - nothing may escape to pythonfmu (it would be fmi2Fatal)
+            self.error(f"fmi2SetFMUstate: the state cannot be taken ({type(e).__name__}: {e}); the instance is "
+                       "unchanged")
+            return
+        buf = self._buf
+        for i, v in enumerate(buffer):
+            buf[i] = v
+        self.time, self.start_time, self.model = time, start_time, model
+
+    def check_state_bytes(self, payload) -> bool:
+        """True when ``payload`` (a serialized state's JSON text; the shim has checked its header, length,
+        checksum and nesting) is a state this instance can take; otherwise False, with the reason logged."""
+        try:
+            self._checked_state(self._fmu_state_from_bytes(bytes(payload)))
+        except InvalidState as e:
+            self.error(f"fmi2DeSerializeFMUstate: {e}")
+            return False
+        except Exception as e:  # noqa: BLE001 - nothing may escape to the shim's call
+            self.error(f"fmi2DeSerializeFMUstate: the state cannot be taken ({type(e).__name__}: {e})")
+            return False
+        return True
+
+    def _checked_state(self, state: Any) -> tuple[list[float], float, float, Block | None]:
+        """(buffer, time, start time, block) of ``state`` when this instance can take it; otherwise raise
+        :class:`InvalidState` naming the first thing wrong.  The block is built from the state's parameters
+        and its memory restored, so a memory of the wrong shape is found here, not half-way through a set."""
+        if isinstance(state, InvalidState):
+            raise state
+        if not isinstance(state, dict) or sorted(state) != sorted(STATE_KEYS):
+            raise InvalidState(f"expected an object with the keys {', '.join(STATE_KEYS)}")
+        buffer = state["buffer"]
+        if not isinstance(buffer, list) or len(buffer) != len(self._buf) or not all(_number(v) for v in buffer):
+            raise InvalidState(f"expected a buffer of {len(self._buf)} numbers")
+        buffer = [float(v) for v in buffer]
+        for key in ("time", "start_time"):
+            if not _number(state[key]) or not math.isfinite(state[key]):
+                raise InvalidState(f"{key} = {state[key]!r}: not a finite number")
+        time, start_time = float(state["time"]), float(state["start_time"])
+        if time < start_time:
+            raise InvalidState(f"time = {time!r} is before start_time = {start_time!r}")
+        mode, stale = buffer[self._mode_slot], buffer[self._stale_slot]
+        if mode not in range(len(MODES)):
+            raise InvalidState(f"mode {mode!r}: expected one of 0..{len(MODES) - 1} ({', '.join(MODES)})")
+        if stale not in (0.0, 1.0):
+            raise InvalidState(f"the stale flag is {stale!r}: expected 0 or 1")
+        values = {}
+        for vr, spec in self._params:
+            v = buffer[vr]
+            try:
+                if spec.kind is not float and not v.is_integer():
+                    raise ParameterError(spec.name, v, "expected an integer")
+                values[spec.name] = spec.check(v if spec.kind is float else int(v))
+            except ParameterError as e:
+                raise InvalidState(f"parameter {spec.name} = {v!r}: {e.reason}") from None
+        for vr, sig in zip(range(self._in_lo, self._out_hi), self.block.INPUTS + self.block.OUTPUTS):
+            v = buffer[vr]
+            if not math.isfinite(v) or (sig.min is not None and v < sig.min) or (sig.max is not None and v > sig.max):
+                bounds = f"[{sig.min if sig.min is not None else '-inf'}, {sig.max if sig.max is not None else 'inf'}]"
+                raise InvalidState(f"{sig.name} = {v!r}: not a finite number within {bounds}")
+        memory, model, mode = state["memory"], None, MODES[int(mode)]
+        if mode == "step" and memory is None:
+            raise InvalidState("a state in step mode needs its block memory")
+        if mode in ("instantiated", "initialization") and memory is not None:
+            raise InvalidState(f"a state in {mode} mode has no block memory")
+        if memory is not None:
+            if _holds_nan(memory):
+                raise InvalidState("the block memory holds a NaN")
+            try:
+                model = self.block.from_values(values, start_time)
+                model.restore(memory)
+                same = json.dumps(model.state(), sort_keys=True) == json.dumps(memory, sort_keys=True)
+            except ParameterError as e:
+                raise InvalidState(f"parameter {e.name} = {e.value!r}: {e.reason}") from None
+            except (KeyError, IndexError, TypeError, ValueError, AttributeError) as e:
+                raise InvalidState(f"the block memory does not fit the block: {type(e).__name__}: {e}") from None
+            if not same:
+                raise InvalidState("the block memory does not fit the block: it does not read back as given")
+        return buffer, time, start_time, model
 
     @staticmethod
     def _fmu_state_to_bytes(state: dict) -> bytes:
         return json.dumps(state).encode("utf-8")
 
     @staticmethod
-    def _fmu_state_from_bytes(state: bytes) -> dict:
-        return json.loads(state.decode("utf-8"))
+    def _fmu_state_from_bytes(state: bytes) -> Any:
+        # never raises (pythonfmu would make it fmi2Fatal): undecodable bytes give an InvalidState, which
+        # fmi2SetFMUstate refuses
+        try:
+            return json.loads(state.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError, RecursionError) as e:
+            return InvalidState(f"the state is not JSON text: {type(e).__name__}: {e}")

@@ -33,6 +33,7 @@
 #include <pthread.h>
 #include <sched.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -97,6 +98,7 @@ typedef struct {
     int attached;        /* the Python slave took the buffer: the fast paths are on */
     PyObject *py_step;   /* the slave's do_step(t, h) -> bool, called directly by fmi2DoStep */
     PyObject *py_refresh; /* the slave's method that computes the outputs into the buffer */
+    PyObject *py_check_state; /* the slave's check_state_bytes(payload) -> bool, before a state is decoded */
     int state;           /* the FMI state (STATE_*), where there is no buffer to keep it in */
     int fmu_type;        /* what the instance was instantiated with: a freed instance is kept for reuse */
     char *guid;
@@ -448,22 +450,25 @@ static PyObject *new_reference(PyObject *o)
     return o;
 }
 
-/* attach(nbytes, step, refresh): a writable memoryview of the buffer of the instance being constructed on
- * this thread, which from then on calls step(t, h) for fmi2DoStep and refresh() before it answers an
- * fmi2Get* of outputs that may be stale; or None (no such instance, or a buffer of another size: the slave
- * then keeps its own, and every call goes to it through pythonfmu) */
+/* attach(nbytes, step, refresh, check_state): a writable memoryview of the buffer of the instance being
+ * constructed on this thread, which from then on calls step(t, h) for fmi2DoStep, refresh() before it answers
+ * an fmi2Get* of outputs that may be stale, and check_state(payload) before a serialized state is decoded; or
+ * None (no such instance, or a buffer of another size: the slave then keeps its own, and every call goes to
+ * it through pythonfmu) */
 static PyObject *shim_attach(PyObject *self, PyObject *args)
 {
     (void)self;
-    PyObject *nbytes, *step, *refresh;
-    if (!parse_tuple(args, "OOO", &nbytes, &step, &refresh)) return NULL;
+    PyObject *nbytes, *step, *refresh, *check_state;
+    if (!parse_tuple(args, "OOOO", &nbytes, &step, &refresh, &check_state)) return NULL;
     ShimComponent *s = attaching;
     Py_ssize_t n = as_ssize(nbytes);
     if (!s || !s->values || n != (Py_ssize_t)((n_variables + 2) * sizeof(double))) return new_reference(py_none);
     if (s->py_step) decref(s->py_step);
     if (s->py_refresh) decref(s->py_refresh);
+    if (s->py_check_state) decref(s->py_check_state);
     s->py_step = new_reference(step);
     s->py_refresh = new_reference(refresh);
+    s->py_check_state = new_reference(check_state);
     s->attached = 1;
     return memoryview_from_memory((char *)s->values, n, PyBUF_WRITE);
 }
@@ -486,8 +491,8 @@ static PyObject *shim_log(PyObject *self, PyObject *args)
 }
 
 static PyMethodDef shim_methods[] = {
-    {"attach", shim_attach, METH_VARARGS, "attach(nbytes, step, refresh): the value buffer of the FMU instance "
-                                          "being constructed, or None."},
+    {"attach", shim_attach, METH_VARARGS, "attach(nbytes, step, refresh, check_state): the value buffer of the "
+                                          "FMU instance being constructed, or None."},
     {"log", shim_log, METH_VARARGS, "log(status, category, message): to the host's logger, if a call is direct."},
     {NULL, NULL, 0, NULL},
 };
@@ -911,7 +916,13 @@ static void leave_python_gate(int entered)
     if (entered) __sync_lock_release(python_gate);
 }
 
-static int call_slave(ShimComponent *s, PyObject *fn, int with_time, double t, double h)
+/* a call of a slave method made directly (not through pythonfmu): with (t, h) and its truth returned
+   (CALL_TIMED), with no arguments and 1 returned (CALL_NO_ARGS), or with a read-only memoryview of `n` bytes at
+   `bytes` and its truth returned (CALL_BYTES); 0 with the error logged when the slave raised */
+enum { CALL_TIMED, CALL_NO_ARGS, CALL_BYTES };
+
+static int call_slave_with(ShimComponent *s, PyObject *fn, int kind, double t, double h, const void *bytes,
+                           size_t n)
 {
     keep_thread_state();
     const int gated = enter_python_gate();
@@ -919,11 +930,20 @@ static int call_slave(ShimComponent *s, PyObject *fn, int with_time, double t, d
     if (!python_gate) find_python_gate();
     ShimComponent *outer = calling;
     calling = s;
-    PyObject *r = with_time ? call_function(fn, "dd", t, h) : call_no_args(fn);
+    PyObject *r = NULL;
+    if (kind == CALL_TIMED) r = call_function(fn, "dd", t, h);
+    else if (kind == CALL_NO_ARGS) r = call_no_args(fn);
+    else {
+        PyObject *view = memoryview_from_memory((char *)bytes, (Py_ssize_t)n, PyBUF_READ);
+        if (view) {
+            r = call_function(fn, "(O)", view);
+            decref(view);
+        }
+    }
     calling = outer;
     int ok = 0;
     if (r) {
-        ok = with_time ? is_true(r) > 0 : 1;
+        ok = kind == CALL_NO_ARGS ? 1 : is_true(r) > 0;
         decref(r);
     } else {
         err_clear();
@@ -934,13 +954,19 @@ static int call_slave(ShimComponent *s, PyObject *fn, int with_time, double t, d
     return ok;
 }
 
+static int call_slave(ShimComponent *s, PyObject *fn, int with_time, double t, double h)
+{
+    return call_slave_with(s, fn, with_time ? CALL_TIMED : CALL_NO_ARGS, t, h, NULL, 0);
+}
+
 static void release_slave_methods(ShimComponent *s)
 {
-    if (!s->py_step && !s->py_refresh) return;
+    if (!s->py_step && !s->py_refresh && !s->py_check_state) return;
     PyGILState_STATE gil = gil_ensure();
     if (s->py_step) decref(s->py_step);
     if (s->py_refresh) decref(s->py_refresh);
-    s->py_step = s->py_refresh = NULL;
+    if (s->py_check_state) decref(s->py_check_state);
+    s->py_step = s->py_refresh = s->py_check_state = NULL;
     gil_release(gil);
 }
 
@@ -1090,6 +1116,115 @@ FMI2_Export fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference v
     FORWARD(c, real_fmi2SetString(S(c)->inner, vr, nvr, value));
 }
 
+/* ---- serialized FMU states: untrusted input ------------------------------------------------------------
+ * fmi2SerializeFMUstate writes a header before the slave's bytes; fmi2DeSerializeFMUstate checks it whole
+ * before anything is decoded, so that bytes from elsewhere (a file, another process, another FMU or build)
+ * are refused with fmi2Error and a message naming what is wrong, never fmi2Fatal.  Layout, little-endian:
+ *   0  16 bytes  STATE_MAGIC
+ *  16  u32       STATE_FORMAT (the layout of header and payload)
+ *  20  u32       0 (reserved)
+ *  24  u64       payload length n
+ *  32  u64       FNV-1a 64-bit checksum of the payload
+ *  40  64 bytes  the FMU's GUID, NUL-padded
+ * 104  n bytes   the payload: the slave's state as JSON text (fmi/slave.py), at most STATE_MAX_PAYLOAD bytes
+ *                and nested at most STATE_MAX_DEPTH deep, both checked here before the slave decodes it. */
+#define STATE_MAGIC "supercav-state\n\0"
+#define STATE_FORMAT 1u
+#define STATE_GUID_BYTES 64
+#define STATE_HEADER_BYTES (16 + 4 + 4 + 8 + 8 + STATE_GUID_BYTES)
+#define STATE_MAX_PAYLOAD ((size_t)1 << 20)
+#define STATE_MAX_DEPTH 8
+
+static uint64_t fnv1a64(const unsigned char *p, size_t n)
+{
+    uint64_t h = 14695981039346656037ull;
+    for (size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 1099511628211ull;
+    return h;
+}
+
+static void put_le(unsigned char *p, uint64_t v, int n)
+{
+    for (int i = 0; i < n; ++i) p[i] = (unsigned char)(v >> (8 * i));
+}
+
+static uint64_t get_le(const unsigned char *p, int n)
+{
+    uint64_t v = 0;
+    for (int i = 0; i < n; ++i) v |= (uint64_t)p[i] << (8 * i);
+    return v;
+}
+
+/* the deepest nesting of [ and { in JSON text, outside strings; -1 for brackets that do not match */
+static int json_depth(const unsigned char *p, size_t n)
+{
+    int depth = 0, deepest = 0, in_string = 0;
+    for (size_t i = 0; i < n; ++i) {
+        const unsigned char c = p[i];
+        if (in_string) {
+            if (c == '\\') ++i;
+            else if (c == '"') in_string = 0;
+        } else if (c == '"') in_string = 1;
+        else if (c == '[' || c == '{') {
+            if (++depth > deepest) deepest = depth;
+            if (deepest > STATE_MAX_DEPTH) return deepest;
+        } else if (c == ']' || c == '}') {
+            if (--depth < 0) return -1;
+        }
+    }
+    return depth == 0 && !in_string ? deepest : -1;
+}
+
+/* 1 when the serialized state `b` of `size` bytes must be refused, with the reason logged */
+static int state_bytes_refused(ShimComponent *s, const unsigned char *b, size_t size)
+{
+    static const char *fn = "fmi2DeSerializeFMUstate";
+    if (!b || size < STATE_HEADER_BYTES) {
+        shim_error(s, "%s: %zu bytes, shorter than the %d-byte header of a serialized state", fn, b ? size : 0,
+                   STATE_HEADER_BYTES);
+        return 1;
+    }
+    if (memcmp(b, STATE_MAGIC, 16) != 0) {
+        shim_error(s, "%s: not a serialized state of this FMU (its header is missing)", fn);
+        return 1;
+    }
+    const uint64_t format = get_le(b + 16, 4), n = get_le(b + 24, 8);
+    if (format != STATE_FORMAT) {
+        shim_error(s, "%s: the state is in format %llu; this FMU reads format %u", fn, (unsigned long long)format,
+                   STATE_FORMAT);
+        return 1;
+    }
+    if (n != size - STATE_HEADER_BYTES) {
+        shim_error(s, "%s: the header gives %llu bytes of state but %zu follow it (truncated or padded)", fn,
+                   (unsigned long long)n, size - STATE_HEADER_BYTES);
+        return 1;
+    }
+    if (n > STATE_MAX_PAYLOAD) {
+        shim_error(s, "%s: %llu bytes of state, more than the %zu a state of this FMU can have", fn,
+                   (unsigned long long)n, STATE_MAX_PAYLOAD);
+        return 1;
+    }
+    char guid[STATE_GUID_BYTES + 1];
+    memcpy(guid, b + 40, STATE_GUID_BYTES);
+    guid[STATE_GUID_BYTES] = '\0';
+    for (char *g = guid; *g; ++g)
+        if (*g < 32 || *g > 126) *g = '?';   /* printable in the message */
+    if (strncmp(guid, s->guid, STATE_GUID_BYTES) != 0) {
+        shim_error(s, "%s: the state is of another FMU or build (GUID %s; this FMU's is %s)", fn, guid, s->guid);
+        return 1;
+    }
+    if (fnv1a64(b + STATE_HEADER_BYTES, n) != get_le(b + 32, 8)) {
+        shim_error(s, "%s: the state's checksum does not match its bytes (corrupted)", fn);
+        return 1;
+    }
+    const int depth = json_depth(b + STATE_HEADER_BYTES, n);
+    if (depth < 0 || depth > STATE_MAX_DEPTH) {
+        shim_error(s, depth < 0 ? "%s: the state's brackets do not match" : "%s: the state is nested deeper than %d",
+                   fn, STATE_MAX_DEPTH);
+        return 1;
+    }
+    return 0;
+}
+
 FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
     REQUIRE(c, "fmi2GetFMUstate", LEGAL_FMU_STATE);
@@ -1112,18 +1247,64 @@ FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
 FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
 {
     REQUIRE(c, "fmi2SerializedFMUstateSize", LEGAL_FMU_STATE);
-    FORWARD(c, real_fmi2SerializedFMUstateSize(S(c)->inner, state, size));
+    ShimComponent *s = S(c);
+    keep_thread_state();
+    s->error_logged = 0;
+    size_t inner = 0;
+    if (!size) {
+        shim_error(s, "fmi2SerializedFMUstateSize: size is NULL");
+        return fmi2Error;
+    }
+    const fmi2Status st = checked(s, real_fmi2SerializedFMUstateSize(s->inner, state, &inner));
+    if (st <= fmi2Warning) *size = STATE_HEADER_BYTES + inner;
+    return st;
 }
 FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
 {
     REQUIRE(c, "fmi2SerializeFMUstate", LEGAL_FMU_STATE);
-    FORWARD(c, real_fmi2SerializeFMUstate(S(c)->inner, state, bytes, size));
+    ShimComponent *s = S(c);
+    keep_thread_state();
+    s->error_logged = 0;
+    size_t inner = 0;
+    fmi2Status st = checked(s, real_fmi2SerializedFMUstateSize(s->inner, state, &inner));
+    if (st > fmi2Warning) return st;
+    if (!bytes || size < STATE_HEADER_BYTES + inner) {
+        shim_error(s, "fmi2SerializeFMUstate: %zu bytes given; the state needs %zu (fmi2SerializedFMUstateSize)",
+                   bytes ? size : 0, STATE_HEADER_BYTES + inner);
+        return fmi2Error;
+    }
+    unsigned char *h = (unsigned char *)bytes;
+    st = checked(s, real_fmi2SerializeFMUstate(s->inner, state, bytes + STATE_HEADER_BYTES, inner));
+    if (st > fmi2Warning) return st;
+    memcpy(h, STATE_MAGIC, 16);
+    put_le(h + 16, STATE_FORMAT, 4);
+    put_le(h + 20, 0, 4);
+    put_le(h + 24, inner, 8);
+    put_le(h + 32, fnv1a64(h + STATE_HEADER_BYTES, inner), 8);
+    memset(h + 40, 0, STATE_GUID_BYTES);
+    memcpy(h + 40, s->guid, strnlen(s->guid, STATE_GUID_BYTES));
+    return st;
 }
 FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
                                                fmi2FMUstate *state)
 {
     REQUIRE(c, "fmi2DeSerializeFMUstate", LEGAL_FMU_STATE);
-    FORWARD(c, real_fmi2DeSerializeFMUstate(S(c)->inner, bytes, size, state));
+    ShimComponent *s = S(c);
+    keep_thread_state();
+    s->error_logged = 0;
+    const unsigned char *b = (const unsigned char *)bytes;
+    if (!state) {
+        shim_error(s, "fmi2DeSerializeFMUstate: state is NULL");
+        return fmi2Error;
+    }
+    if (state_bytes_refused(s, b, size)) return fmi2Error;
+    /* the slave checks the content (fmi/slave.py check_state_bytes) before pythonfmu decodes it, which would
+       raise through its export layer on anything it cannot decode (fmi2Fatal) */
+    if (s->py_check_state &&
+        !call_slave_with(s, s->py_check_state, CALL_BYTES, 0.0, 0.0, b + STATE_HEADER_BYTES, size - STATE_HEADER_BYTES))
+        return fmi2Error;
+    return checked(s, real_fmi2DeSerializeFMUstate(s->inner, bytes + STATE_HEADER_BYTES, size - STATE_HEADER_BYTES,
+                                                   state));
 }
 FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[],
                                                     size_t nUnknown, const fmi2ValueReference vKnown[],
