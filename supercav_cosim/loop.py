@@ -64,7 +64,8 @@ def loop_system(scenario: Scenario, law: str, fmu_dir: str | Path, loop: LoopDes
 
 def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str | None = None,
              fmu_dir: str | Path | None = None, progress: bool = False, stats: dict | None = None,
-             loop: LoopDescription = LOOP, master: str = "c") -> Trajectory:
+             loop: LoopDescription = LOOP, master: str = "c", checkpoint_at: float | None = None,
+             on_checkpoint=None, resume=None) -> Trajectory:
     """Run the closed loop of ``scenario`` with control law ``law`` through ``engine``.
 
     Parameters
@@ -88,6 +89,8 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
         without its sensor block).
     master : {"c", "python"}
         The co-simulation master's stepping loop (:func:`~.cosim.master.run_system`); the same bytes either way.
+    checkpoint_at, on_checkpoint, resume
+        Take a checkpoint of the co-simulation, or resume from one (:func:`~.cosim.master.run_system`).
 
     Returns
     -------
@@ -110,6 +113,8 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
     if law not in scenario.laws:
         raise ValueError(f"law {law!r} is not one of the scenario's laws {list(scenario.laws)}")
     if engine == "monolithic":
+        if checkpoint_at is not None or resume is not None:
+            raise ValueError("checkpoints are of co-simulations (engine 'cosim')")
         return simulate_monolithic(scenario, law, loop)
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else BUILD_DIR
     if not fmus_are_current(fmu_dir):
@@ -117,7 +122,8 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
     try:
         return run_system(loop_system(scenario, law, fmu_dir, loop), scenario.start, scenario.stop, scenario.step,
                           scenario.event_times(), coupling or scenario.coupling, record=loop.columns()[1:],
-                          progress=progress, stats=stats, master=master)
+                          progress=progress, stats=stats, master=master, checkpoint_at=checkpoint_at,
+                          on_checkpoint=on_checkpoint, resume=resume)
     except StepFailed as e:
         for message in e.messages:
             found = _ENVELOPE_MESSAGE.search(message)

@@ -2,7 +2,7 @@
 
     python -m supercav_cosim.run SCENARIO [SCENARIO ...] --out DIR
         [--engine cosim|monolithic] [--coupling gauss-seidel|jacobi] [--master c|python] [--set key=value ...]
-        [--quiet]
+        [--checkpoint FILE --checkpoint-at T | --resume FILE] [--quiet]
     python -m supercav_cosim.run --list
 
 A SCENARIO is a file or the name of a shipped scenario (``--list`` shows them, with the campaigns).
@@ -19,6 +19,9 @@ import sys
 import time
 from pathlib import Path
 
+from .cosim.checkpoint import CheckpointError
+from .cosim.checkpoint import read_file as read_checkpoints
+from .cosim.checkpoint import write_file as write_checkpoints
 from .cosim.master import MASTERS
 from .cosim.system import CosimError
 from .fmi.build import BuildError
@@ -47,6 +50,11 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     p.add_argument("--master", choices=MASTERS, default="c",
                    help="the co-simulation's stepping loop: in C (default) or in Python (the reference); the same "
                         "results to the bit")
+    p.add_argument("--checkpoint", metavar="FILE", help="with --checkpoint-at T: write FILE, a checkpoint of every "
+                   "law's co-simulation at the first communication point at or after T s (the run goes on)")
+    p.add_argument("--checkpoint-at", type=float, metavar="T", help="the time of --checkpoint, s")
+    p.add_argument("--resume", metavar="FILE", help="go on from the checkpoint FILE (written by --checkpoint for "
+                   "the same scenario, overrides and FMUs): the same results as the uninterrupted run")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set plant.sigma=0.031 (repeatable)")
     p.add_argument("--plot", action="store_true", help="also write DIR/<scenario>/<scenario>.png: the states "
@@ -58,7 +66,8 @@ def _parser(prog: str) -> argparse.ArgumentParser:
 def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupling: str | None = None,
                  overrides: list[str] | tuple[str, ...] = (), quiet: bool = True,
                  fmu_dir: str | Path | None = None, plot: bool = False, source: str | None = None,
-                 master: str = "c", csv: bool = True) -> Path:
+                 master: str = "c", csv: bool = True, checkpoint: tuple[str | Path, float] | None = None,
+                 resume: str | Path | None = None) -> Path:
     """Load a scenario, simulate every one of its laws and write the results.
 
     Parameters
@@ -85,6 +94,11 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
         The co-simulation's stepping loop (:func:`~.loop.simulate`).
     csv : bool
         Write each law's trajectory as ``<law>.csv`` (a campaign that keeps no trajectories does not).
+    checkpoint : (path, time), optional
+        Also write a checkpoint of every law's co-simulation at ``time`` to ``path``
+        (:mod:`~.cosim.checkpoint`), once every law has run.
+    resume : path, optional
+        Start every law's co-simulation from its checkpoint in this file instead of from the start.
 
     Returns
     -------
@@ -96,10 +110,20 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
     ------
     ScenarioError
         A bad scenario or override; nothing is written.
+    CheckpointError
+        A checkpoint that cannot be resumed here (another scenario, other FMUs, not a checkpoint); nothing is
+        written.
     CosimError, BuildError
         The co-simulation failed; nothing is written.
     """
     scenario = load_scenario(path, overrides, source)
+    if (checkpoint or resume) and engine != "cosim":
+        raise ScenarioError(str(checkpoint[0] if checkpoint else resume), "--engine", engine,
+                            "checkpoints are of co-simulations (--engine cosim)")
+    taken, resumed = {}, read_checkpoints(resume) if resume else {}
+    for law in scenario.laws if resume else ():
+        if law not in resumed:
+            raise CheckpointError(f"{resume}: no checkpoint of law {law!r} in it (it has {sorted(resumed)})")
     coupling = coupling or scenario.coupling
     trajectories, outcomes = {}, {}
     t0 = time.perf_counter()
@@ -107,9 +131,13 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
         if engine == "cosim" and not quiet:
             print(f"{scenario.name}: {law}, {coupling} co-simulation", file=sys.stderr)
         try:
-            trajectories[law] = simulate(scenario, law, engine, coupling=coupling, fmu_dir=fmu_dir,
-                                         progress=not quiet, master=master)
+            trajectories[law] = simulate(
+                scenario, law, engine, coupling=coupling, fmu_dir=fmu_dir, progress=not quiet, master=master,
+                checkpoint_at=checkpoint[1] if checkpoint else None, on_checkpoint=lambda c, law=law: taken.update(
+                    {law: c}), resume=resumed.get(law))
             outcomes[law] = {"outcome": "ok"}
+        except CheckpointError as e:
+            raise CheckpointError(f"{checkpoint[0] if checkpoint else resume}: {e}") from None
         except Diverged as d:
             trajectories[law] = d.trajectory
             outcomes[law] = {"outcome": "diverged", "diverged_at": d.time, "reason": d.reason}
@@ -119,6 +147,12 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
     def figure(folder: Path) -> None:
         from .report import scenario_figure
         scenario_figure(folder / f"{scenario.name}.png", scenario, trajectories, outcomes)
+    if checkpoint:
+        if set(taken) != set(scenario.laws):
+            missing = sorted(set(scenario.laws) - set(taken))
+            raise CheckpointError(f"{checkpoint[0]}: no checkpoint taken for {missing}: the run ended before "
+                                  f"t = {checkpoint[1]!r}")
+        write_checkpoints(checkpoint[0], taken)
     return write_results(out, scenario, trajectories, extra, outcomes, also=figure if plot else None, csv=csv)
 
 
@@ -130,18 +164,25 @@ def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.ru
         return 0
     if not args.scenarios:
         parser.error("give at least one SCENARIO (a file or a shipped name: --list)")
+    if (args.checkpoint is None) != (args.checkpoint_at is None):
+        parser.error("--checkpoint FILE and --checkpoint-at T go together")
+    if (args.checkpoint or args.resume) and len(args.scenarios) > 1:
+        parser.error("--checkpoint and --resume take one SCENARIO")
+    if (args.checkpoint or args.resume) and args.master != "c":
+        parser.error("--checkpoint and --resume are the C master's (--master c)")
     diverged = 0
     try:
         for path in args.scenarios:
             folder = run_scenario(path, args.out, args.engine, args.coupling, args.set, args.quiet, args.fmu_dir,
-                                  args.plot, master=args.master)
+                                  args.plot, master=args.master, resume=args.resume,
+                                  checkpoint=(args.checkpoint, args.checkpoint_at) if args.checkpoint else None)
             if not args.quiet:
                 print(f"{path}: results in {folder}/")
             for law, m in json.loads((folder / "metrics.json").read_text(encoding="utf-8"))["laws"].items():
                 if m["outcome"] == "diverged":
                     diverged += 1
                     print(f"diverged: {path}: {law}: at t = {m['diverged_at']:.6g} s: {m['reason']}", file=sys.stderr)
-    except ScenarioError as e:
+    except (ScenarioError, CheckpointError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except (CosimError, BuildError) as e:

@@ -45,6 +45,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
 
 from .fmi2 import FMI2_DISCARD, FMI2_OK, FmiCallError, check_status
+from .checkpoint import Checkpoint, CheckpointError, system_key
 from .stepper import CStepper
 from .system import Component, CosimError, StepFailed, System
 from .timegrid import communication_points
@@ -232,7 +233,8 @@ def _raw_function(function):
 
 def run_system(system: System, start: float, stop: float, step: float, events: Sequence[float] = (),
                coupling: str = "gauss-seidel", record: Sequence[str] | None = None,
-               progress: bool = False, stats: dict | None = None, master: str = "c") -> Trajectory:
+               progress: bool = False, stats: dict | None = None, master: str = "c",
+               checkpoint_at: float | None = None, on_checkpoint=None, resume: Checkpoint | None = None) -> Trajectory:
     """Co-simulate ``system`` from ``start`` to ``stop`` and return the recorded outputs.
 
     Parameters
@@ -259,6 +261,14 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
         seconds.
     master : {"c", "python"}
         The stepping loop in C (:mod:`.stepper`) or in Python; both give the same bytes.
+    checkpoint_at : float, optional
+        Take a :class:`~.checkpoint.Checkpoint` at the first communication point at or after this time and
+        hand it to ``on_checkpoint``; the run goes on.  The C master only.
+    on_checkpoint : callable, optional
+        Receives the checkpoint (e.g. to write ``Checkpoint.to_bytes()`` to a file).
+    resume : Checkpoint, optional
+        Go on from this checkpoint, taken in the same system (:meth:`~.checkpoint.Checkpoint.check`), instead
+        of from the start: the result is the uninterrupted run's, to the bit.  The C master only.
 
     Returns
     -------
@@ -278,6 +288,8 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
         raise CosimError(f"unknown coupling {coupling!r}")
     if master not in MASTERS:
         raise CosimError(f"unknown master {master!r} (expected one of {MASTERS})")
+    if (checkpoint_at is not None or resume is not None) and master != "c":
+        raise CosimError("checkpoints are taken and resumed by the C master (master 'c')")
     names = [c.name for c in system.components]
     if len(set(names)) != len(names):
         raise CosimError(f"duplicate component names in {names}")
@@ -296,7 +308,11 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
         if record is None:
             record = [f"{n}.{v.name}" for n, i in insts.items() for v in i.md.modelVariables
                       if v.causality == "output"]
-        return _run(insts, system, grid, coupling, list(record), progress, stats, master)
+        checkpoints = None
+        if checkpoint_at is not None or resume is not None:
+            checkpoints = _Checkpoints([insts[c.name] for c in system.components], system, grid, coupling,
+                                       list(record), checkpoint_at, on_checkpoint, resume)
+        return _run(insts, system, grid, coupling, list(record), progress, stats, master, checkpoints)
     except StepFailed as e:
         e.messages = list(messages)
         if messages:
@@ -314,7 +330,7 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
 
 
 def _run(insts: dict[str, _Instance], system: System, grid: list[float], coupling: str, record: list[str],
-         progress: bool, stats: dict | None, master: str) -> Trajectory:
+         progress: bool, stats: dict | None, master: str, checkpoints: "_Checkpoints | None" = None) -> Trajectory:
     order = [insts[c.name] for c in system.components]
     # what each component must read (connections + recorded) and write (connections)
     reads: dict[str, list[str]] = {n: [] for n in insts}
@@ -388,7 +404,7 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
         stats["fmi_calls_per_step"] = sum(i.calls_per_step() for i in order)
     with _HeldInterrupt() as interrupt:
         if master == "c":
-            return _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, stats)
+            return _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, stats, checkpoints)
         continuous = [i for i in order if not i.sampled]
         step_fn = _gauss_seidel_step if coupling == "gauss-seidel" else _jacobi_step
         loop_start = _time.perf_counter()
@@ -423,7 +439,7 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
 _C_CHUNK_SECONDS = 0.1
 
 
-def _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, stats) -> Trajectory:
+def _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, stats, checkpoints) -> Trajectory:
     """The stepping loop of :func:`_run` in C (:class:`~.stepper.CStepper`), in chunks of about
     :data:`_C_CHUNK_SECONDS`; failures are raised as the Python loop raises them."""
     timed = bool(stats and stats.get("time_calls"))
@@ -441,9 +457,13 @@ def _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, s
         return Trajectory(["time"] + record, data)
 
     steps, k, chunk = len(grid) - 1, 0, 16
+    take = None
+    if checkpoints is not None:
+        k = checkpoints.restore(stepper)
+        take = checkpoints.take_step
     loop_start = _time.perf_counter()
     while k < steps:
-        end = min(steps, k + chunk)
+        end = min(steps, k + chunk, take if take is not None and take > k else steps)
         chunk_start = _time.perf_counter()
         k += stepper.run(k, end)
         if k < end:
@@ -457,6 +477,8 @@ def _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, s
                 if function != "fmi2DoStep":
                     raise CosimError(f"step at t = {t:g} failed: {e}") from None
                 raise StepFailed(f"step at t = {t:g} failed: {e}", assemble(k + 1), t, e.instance, []) from None
+        if k == take:
+            checkpoints.take(k, stepper)
         if interrupt.pending:
             interrupt.deliver()
         if ticker:
@@ -470,6 +492,59 @@ def _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, s
             stats["call_s"] = {(order[i].name, f): sec for (i, f), sec in stepper.call_seconds().items()}
     stepper.final_row()
     return assemble(len(grid))
+
+
+class _Checkpoints:
+    """Checkpoints of one run (:mod:`.checkpoint`): the one to take, at grid point :attr:`take_step`, handed
+    to ``deliver``; the one to resume from, checked against this system when the run is set up."""
+
+    def __init__(self, order, system, grid, coupling, record, take_at, deliver, resume):
+        self.order, self.grid, self.deliver, self.resume = order, grid, deliver, resume
+        params = {c.name: dict(c.parameters) for c in system.components}
+        self.key = system_key([(i.name, i.md.coSimulation.modelIdentifier, params[i.name]) for i in order],
+                              [str(c) for c in system.connections], grid, coupling, record)
+        self.guids = {i.name: i.md.guid for i in order}
+        self.take_step = None
+        if take_at is not None:
+            if not grid[0] < take_at <= grid[-1]:
+                raise CheckpointError(f"checkpoint time {take_at!r} is not within ({grid[0]!r}, {grid[-1]!r}]")
+            self.take_step = next(k for k, t in enumerate(grid) if t >= take_at)
+        if resume is not None:
+            resume.check(self.key, self.guids, grid)
+
+    def restore(self, stepper) -> int:
+        """Put the resumed checkpoint's FMU states, output buffers and rows in place; the step to go on from
+        (0 without one)."""
+        r = self.resume
+        if r is None:
+            return 0
+        if r.rows.shape != (r.step, stepper.row_width):
+            raise CheckpointError(f"its rows are {r.rows.shape}, not {(r.step, stepper.row_width)}")
+        for inst in self.order:
+            out, flags = r.outputs[inst.name], r.booleans[inst.name]
+            if out.shape != (inst.n_out,) or flags.shape != (inst.n_bool,):
+                raise CheckpointError(f"its buffers of {inst.name} have another size")
+            try:
+                state = inst.fmu.deSerializeFMUstate(r.states[inst.name])
+                inst.fmu.setFMUstate(state)
+                inst.fmu.freeFMUstate(state)
+            except Exception as e:  # noqa: BLE001 - fmpy raises a bare Exception on a status worse than a warning
+                raise CheckpointError(f"{inst.name} refused its state: {e}") from None
+            ctypes.memmove(inst.out_val, out.ctypes.data, 8 * inst.n_out)
+            ctypes.memmove(inst.bool_val, flags.ctypes.data, 4 * inst.n_bool)
+        stepper.rows[:r.step] = r.rows
+        return r.step
+
+    def take(self, k: int, stepper) -> None:
+        states = {}
+        for inst in self.order:
+            state = inst.fmu.getFMUstate()
+            states[inst.name] = bytes(inst.fmu.serializeFMUstate(state))
+            inst.fmu.freeFMUstate(state)
+        self.deliver(Checkpoint(
+            self.key, self.guids, k, self.grid[k], stepper.rows[:k].copy(),
+            {i.name: np.ctypeslib.as_array(i.out_val)[:i.n_out].copy() for i in self.order},
+            {i.name: np.ctypeslib.as_array(i.bool_val)[:i.n_bool].astype(np.int32) for i in self.order}, states))
 
 
 class _HeldInterrupt:
