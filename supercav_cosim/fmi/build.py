@@ -56,12 +56,24 @@ def vendored_files() -> list[tuple[Path, str]]:
     return files + [(PACKAGE_DIR / rel, rel) for rel in RUNTIME_FILES]
 
 
+#: extra compiler flags for the native shim, from the environment: the sanitizer tests build FMUs with
+#: ``-fsanitize=address,undefined`` (tests/test_sanitizers.py); part of the source hash, so such a build is
+#: another build (another GUID)
+SHIM_CFLAGS_VARIABLE = "SUPERCAV_SHIM_CFLAGS"
+
+
+def _shim_cflags() -> list[str]:
+    return os.environ.get(SHIM_CFLAGS_VARIABLE, "").split()
+
+
 def source_hash(slaves: Iterable[Path], runtime: str = "bundled") -> str:
     """Hash of everything that goes into the FMUs of ``slaves``: the vendored code, the slaves, the build, the
-    runtime choice and the interpreter (its installation, so a virtual environment of it builds the same FMUs),
-    never where the files are."""
+    runtime choice, the shim's extra flags and the interpreter (its installation, so a virtual environment of
+    it builds the same FMUs), never where the files are."""
     import pythonfmu
     h = hashlib.sha256(f"{runtime} {sys.version} {sys.base_prefix} pythonfmu {pythonfmu.__version__}".encode())
+    if _shim_cflags():
+        h.update(" ".join(_shim_cflags()).encode())
     for p in [src for src, _ in vendored_files()] + sorted(Path(s) for s in slaves) + BUILD_FILES:
         h.update(p.name.encode())
         h.update(p.read_bytes())
@@ -109,7 +121,8 @@ def compile_shim(dest: Path, real_library: str) -> None:
     """Compile the loader shim against this interpreter's headers (gcc); raises :class:`BuildError`."""
     include = sysconfig.get_paths()["include"]
     cmd = ["gcc", "-shared", "-fPIC", "-O2", "-Wall", "-Werror", "-Wno-format-truncation", f'-DSHIM_REAL_LIBRARY="{real_library}"',
-           f"-I{_fmi_headers()}", f"-I{include}", str(SHIM_SOURCE), "-o", str(dest), "-ldl", "-lpthread"]
+           *_shim_cflags(), f"-I{_fmi_headers()}", f"-I{include}", str(SHIM_SOURCE), "-o", str(dest), "-ldl",
+           "-lpthread"]
     try:
         subprocess.run(cmd, check=True, capture_output=True, text=True)
     except FileNotFoundError:

@@ -22,6 +22,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "sanitizer_hooks.h"
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...)

@@ -14,6 +14,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "sanitizer_hooks.h"
 
 static fmi2InstantiateTYPE *instantiate;
 static fmi2SetupExperimentTYPE *setup;
