@@ -227,3 +227,52 @@ def test_a_state_restored_in_another_process_continues_bit_for_bit(fmus, model, 
                        env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT)})
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout) == here
+
+
+# ---- found by the fuzzer (tests/fuzz/fmi_fuzz.c), each once a fmi2Fatal or worse ------------------------
+_HANDLES = """
+import ctypes, json, sys
+sys.path.insert(0, {tests!r})
+from fmi_helpers import Instance
+a, b = Instance({fmu!r}, name="a"), Instance({fmu!r}, name="b")
+for inst in (a, b):
+    inst.initialize()
+f, dll = a.fmu, a.fmu.dll
+out = {{}}
+vr = (ctypes.c_uint * 1)(0)
+text = (ctypes.c_char_p * 1)(b"x")
+out["fmi2SetString"] = dll.fmi2SetString(f.component, vr, 1, text)
+out["fmi2GetString"] = dll.fmi2GetString(f.component, vr, 1, text)
+size = ctypes.c_size_t()
+out["fmi2SetFMUstate of NULL"] = dll.fmi2SetFMUstate(f.component, None)
+out["fmi2SerializedFMUstateSize of NULL"] = dll.fmi2SerializedFMUstateSize(f.component, None, ctypes.byref(size))
+freed = ctypes.c_void_p()
+dll.fmi2GetFMUstate(f.component, ctypes.byref(freed))
+handle = freed.value
+dll.fmi2FreeFMUstate(f.component, ctypes.byref(freed))
+out["fmi2SetFMUstate of a freed state"] = dll.fmi2SetFMUstate(f.component, ctypes.c_void_p(handle))
+theirs = ctypes.c_void_p()
+b.fmu.dll.fmi2GetFMUstate(b.fmu.component, ctypes.byref(theirs))
+out["fmi2SetFMUstate of another instance's"] = dll.fmi2SetFMUstate(f.component, theirs)
+out["fmi2SerializeFMUstate of another instance's"] = dll.fmi2SerializeFMUstate(
+    f.component, theirs, (ctypes.c_char * 4096)(), 4096)
+a.fmu.doStep(0.0, 1e-3)
+out["messages"] = a.errors()
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_string_calls_and_bad_state_handles_are_refused_not_fatal(fmus, model):
+    """The FMUs have no String variable: pythonfmu raised on fmi2SetString (fmi2Fatal).  A NULL, freed or
+    other instance's FMU state reached pythonfmu, which raised or read freed memory.  Now each is fmi2Error
+    with its reason, and the instance still steps.  In a subprocess: the old code could crash its host."""
+    code = _HANDLES.format(tests=str(ROOT / "tests"), fmu=str(fmus[model]))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                       env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout)
+    messages = out.pop("messages")
+    assert out == {k: FMI2_ERROR for k in out}, out
+    for says in ("not a String", "the FMU state is NULL", "not an FMU state of this instance"):
+        assert any(says in m for m in messages), (says, messages)

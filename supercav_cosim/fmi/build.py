@@ -56,14 +56,19 @@ def vendored_files() -> list[tuple[Path, str]]:
     return files + [(PACKAGE_DIR / rel, rel) for rel in RUNTIME_FILES]
 
 
-#: extra compiler flags for the native shim, from the environment: the sanitizer tests build FMUs with
-#: ``-fsanitize=address,undefined`` (tests/test_sanitizers.py); part of the source hash, so such a build is
-#: another build (another GUID)
-SHIM_CFLAGS_VARIABLE = "SUPERCAV_SHIM_CFLAGS"
+#: extra compiler flags for the native shim, and another compiler than gcc, from the environment: the
+#: sanitizer tests build FMUs with ``-fsanitize=address,undefined`` (tests/test_sanitizers.py), the fuzzer with
+#: clang and its coverage (tests/fuzz/run.sh); part of the source hash, so such a build is another build
+#: (another GUID)
+SHIM_CFLAGS_VARIABLE, SHIM_CC_VARIABLE = "SUPERCAV_SHIM_CFLAGS", "SUPERCAV_SHIM_CC"
 
 
 def _shim_cflags() -> list[str]:
     return os.environ.get(SHIM_CFLAGS_VARIABLE, "").split()
+
+
+def _shim_cc() -> str:
+    return os.environ.get(SHIM_CC_VARIABLE) or "gcc"
 
 
 def source_hash(slaves: Iterable[Path], runtime: str = "bundled") -> str:
@@ -72,8 +77,8 @@ def source_hash(slaves: Iterable[Path], runtime: str = "bundled") -> str:
     it builds the same FMUs), never where the files are."""
     import pythonfmu
     h = hashlib.sha256(f"{runtime} {sys.version} {sys.base_prefix} pythonfmu {pythonfmu.__version__}".encode())
-    if _shim_cflags():
-        h.update(" ".join(_shim_cflags()).encode())
+    if _shim_cflags() or _shim_cc() != "gcc":
+        h.update(" ".join([_shim_cc(), *_shim_cflags()]).encode())
     for p in [src for src, _ in vendored_files()] + sorted(Path(s) for s in slaves) + BUILD_FILES:
         h.update(p.name.encode())
         h.update(p.read_bytes())
@@ -120,13 +125,13 @@ def _fmi_headers() -> Path:
 def compile_shim(dest: Path, real_library: str) -> None:
     """Compile the loader shim against this interpreter's headers (gcc); raises :class:`BuildError`."""
     include = sysconfig.get_paths()["include"]
-    cmd = ["gcc", "-shared", "-fPIC", "-O2", "-Wall", "-Werror", "-Wno-format-truncation", f'-DSHIM_REAL_LIBRARY="{real_library}"',
+    cmd = [_shim_cc(), "-shared", "-fPIC", "-O2", "-Wall", "-Werror", "-Wno-format-truncation", f'-DSHIM_REAL_LIBRARY="{real_library}"',
            *_shim_cflags(), f"-I{_fmi_headers()}", f"-I{include}", str(SHIM_SOURCE), "-o", str(dest), "-ldl",
            "-lpthread"]
     try:
         subprocess.run(cmd, check=True, capture_output=True, text=True)
     except FileNotFoundError:
-        raise BuildError("gcc not found: it is needed to compile the FMUs' native loader") from None
+        raise BuildError(f"{_shim_cc()} not found: it is needed to compile the FMUs' native loader") from None
     except subprocess.CalledProcessError as e:
         raise BuildError(f"compiling {SHIM_SOURCE} failed: {' '.join(e.stderr.split())}") from None
 

@@ -103,6 +103,8 @@ typedef struct {
     int fmu_type;        /* what the instance was instantiated with: a freed instance is kept for reuse */
     char *guid;
     char *resource_location;
+    fmi2FMUstate *states; /* the FMU states this instance gave out and has not freed (live_state) */
+    size_t n_states, cap_states;
 } ShimComponent;
 
 #define MODE_SLOT(s) ((int)(s)->values[n_variables])
@@ -706,6 +708,7 @@ static void destroy(ShimComponent *s)
     free(s->instance_name);
     free(s->guid);
     free(s->resource_location);
+    free(s->states);
     free(s);
 }
 
@@ -1104,16 +1107,35 @@ FAST_GET(fmi2GetReal, TYPE_REAL, fmi2Real, AS_REAL)
 FAST_GET(fmi2GetInteger, TYPE_INTEGER, fmi2Integer, AS_INTEGER)
 FAST_GET(fmi2GetBoolean, TYPE_BOOLEAN, fmi2Boolean, AS_BOOLEAN)
 
+/* The FMUs have no String variable (variables[] holds Reals, Integers and Booleans): every value reference
+   of a String call is refused here.  Forwarded, pythonfmu raised through its export layer (fmi2Fatal; found by
+   tests/fuzz/fmi_fuzz.c). */
+static fmi2Status no_strings(fmi2Component c, const char *function, const fmi2ValueReference vr[], size_t nvr)
+{
+    if (nvr == 0) return fmi2OK;
+    if (!vr) {
+        shim_error(S(c), "%s: vr is NULL", function);
+        return fmi2Error;
+    }
+    if (vr[0] < n_variables)
+        shim_error(S(c), "%s: %s (value reference %u) is a %s, not a String (this FMU has no String variable)",
+                   function, variables[vr[0]].name, vr[0], TYPE_NAMES[variables[vr[0]].type]);
+    else
+        shim_error(S(c), "%s: unknown value reference %u (this FMU has no String variable)", function, vr[0]);
+    return fmi2Error;
+}
 FMI2_Export fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
     REQUIRE(c, "fmi2GetString", LEGAL_GET);
-    FORWARD(c, real_fmi2GetString(S(c)->inner, vr, nvr, value));
+    (void)value;
+    return no_strings(c, "fmi2GetString", vr, nvr);
 }
 FMI2_Export fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                      const fmi2String value[])
 {
     REQUIRE(c, "fmi2SetString", LEGAL_SET);
-    FORWARD(c, real_fmi2SetString(S(c)->inner, vr, nvr, value));
+    (void)value;
+    return no_strings(c, "fmi2SetString", vr, nvr);
 }
 
 /* ---- serialized FMU states: untrusted input ------------------------------------------------------------
@@ -1225,24 +1247,85 @@ static int state_bytes_refused(ShimComponent *s, const unsigned char *b, size_t 
     return 0;
 }
 
+/* FMU states are handles into pythonfmu, which trusts them: a NULL, freed or foreign handle handed back by a
+   host made it raise (fmi2Fatal) or read freed memory (found by tests/fuzz/fmi_fuzz.c).  The shim keeps the
+   handles each instance gave out and not yet freed, and refuses any other. */
+static int remember_state(ShimComponent *s, fmi2FMUstate state)
+{
+    if (s->n_states == s->cap_states) {
+        const size_t cap = s->cap_states ? 2 * s->cap_states : 8;
+        fmi2FMUstate *grown = (fmi2FMUstate *)realloc(s->states, cap * sizeof *grown);
+        if (!grown) return 0;
+        s->states = grown, s->cap_states = cap;
+    }
+    s->states[s->n_states++] = state;
+    return 1;
+}
+
+/* the index of a live state of s, or -1 with the refusal logged */
+static long live_state(ShimComponent *s, const char *function, fmi2FMUstate state)
+{
+    for (size_t i = 0; state && i < s->n_states; ++i)
+        if (s->states[i] == state) return (long)i;
+    shim_error(s, "%s: %s", function, state ? "not an FMU state of this instance (freed, or another instance's)"
+                                            : "the FMU state is NULL");
+    return -1;
+}
+
+/* a state just made by pythonfmu (fmi2GetFMUstate, fmi2DeSerializeFMUstate): remembered, or freed again */
+static fmi2Status new_state(ShimComponent *s, fmi2Status st, fmi2FMUstate *state)
+{
+    if (st > fmi2Warning || !*state) return st;
+    if (remember_state(s, *state)) return st;
+    real_fmi2FreeFMUstate(s->inner, state);
+    *state = NULL;
+    shim_error(s, "out of memory for the FMU state");
+    return fmi2Error;
+}
+
 FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
     REQUIRE(c, "fmi2GetFMUstate", LEGAL_FMU_STATE);
-    FORWARD(c, real_fmi2GetFMUstate(S(c)->inner, state));
+    ShimComponent *s = S(c);
+    keep_thread_state();
+    s->error_logged = 0;
+    if (!state) {
+        shim_error(s, "fmi2GetFMUstate: state is NULL");
+        return fmi2Error;
+    }
+    /* FMI 2.0 lets a host pass a state back to be updated in place; pythonfmu always makes a new one */
+    if (*state) {
+        const long i = live_state(s, "fmi2GetFMUstate", *state);
+        if (i < 0) return fmi2Error;
+        real_fmi2FreeFMUstate(s->inner, state);
+        s->states[i] = s->states[--s->n_states];
+        *state = NULL;
+    }
+    return new_state(s, checked(s, real_fmi2GetFMUstate(s->inner, state)), state);
 }
 FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
 {
     REQUIRE(c, "fmi2SetFMUstate", LEGAL_FMU_STATE);
+    ShimComponent *s = S(c);
     keep_thread_state();
+    s->error_logged = 0;
+    if (live_state(s, "fmi2SetFMUstate", state) < 0) return fmi2Error;
     /* the slave restores the buffer, mode included; without a buffer the state is taken as step complete */
-    fmi2Status st = checked(S(c), real_fmi2SetFMUstate(S(c)->inner, state));
-    if (st <= fmi2Warning && !(S(c)->values && S(c)->attached)) set_state(S(c), STATE_STEP_COMPLETE);
+    fmi2Status st = checked(s, real_fmi2SetFMUstate(s->inner, state));
+    if (st <= fmi2Warning && !(s->values && s->attached)) set_state(s, STATE_STEP_COMPLETE);
     return st;
 }
 FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
     REQUIRE(c, "fmi2FreeFMUstate", LEGAL_FMU_STATE);
-    FORWARD(c, real_fmi2FreeFMUstate(S(c)->inner, state));
+    ShimComponent *s = S(c);
+    keep_thread_state();
+    s->error_logged = 0;
+    if (!state || !*state) return fmi2OK; /* nothing to free */
+    const long i = live_state(s, "fmi2FreeFMUstate", *state);
+    if (i < 0) return fmi2Error;
+    s->states[i] = s->states[--s->n_states];
+    return checked(s, real_fmi2FreeFMUstate(s->inner, state));
 }
 FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
 {
@@ -1250,6 +1333,7 @@ FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate 
     ShimComponent *s = S(c);
     keep_thread_state();
     s->error_logged = 0;
+    if (live_state(s, "fmi2SerializedFMUstateSize", state) < 0) return fmi2Error;
     size_t inner = 0;
     if (!size) {
         shim_error(s, "fmi2SerializedFMUstateSize: size is NULL");
@@ -1265,6 +1349,7 @@ FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state
     ShimComponent *s = S(c);
     keep_thread_state();
     s->error_logged = 0;
+    if (live_state(s, "fmi2SerializeFMUstate", state) < 0) return fmi2Error;
     size_t inner = 0;
     fmi2Status st = checked(s, real_fmi2SerializedFMUstateSize(s->inner, state, &inner));
     if (st > fmi2Warning) return st;
@@ -1303,8 +1388,9 @@ FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b
     if (s->py_check_state &&
         !call_slave_with(s, s->py_check_state, CALL_BYTES, 0.0, 0.0, b + STATE_HEADER_BYTES, size - STATE_HEADER_BYTES))
         return fmi2Error;
-    return checked(s, real_fmi2DeSerializeFMUstate(s->inner, bytes + STATE_HEADER_BYTES, size - STATE_HEADER_BYTES,
-                                                   state));
+    *state = NULL;
+    return new_state(s, checked(s, real_fmi2DeSerializeFMUstate(s->inner, bytes + STATE_HEADER_BYTES,
+                                                                size - STATE_HEADER_BYTES, state)), state);
 }
 FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[],
                                                     size_t nUnknown, const fmi2ValueReference vKnown[],
