@@ -639,10 +639,12 @@ def write_beyond(out: Path, campaign: Path) -> Path:
         *lock_breakdown(campaign.parent / "lock_in_place"),
         "",
         "What the physics leaves (MODEL.md, \"What it cannot do\"): with the fin locked the pitch cannot be "
-        "controlled, and a fin locked at 15 deg or more, feasible as a trim, throws the tail deeper into the cavity "
-        "wall than the envelope allows before the cavitator can catch it; with the cavitator locked the fin cannot "
-        "change the vertical speed inside the cavity, so the law rides the walls, and a cavitator held where it was "
-        "in steady flight sits at the balance that Gamma_g's oscillation moves it across, so the vehicle crosses "
+        "controlled, so the law holds the trim whose pitch is stable (on the lower wall; the upper wall's trim "
+        "needs less cavitator but its pitch diverges at 42-50 /s, and taking it lost every fin lock of 15 deg or "
+        "more within 0.1 s); a fin locked at 20-25 deg needs more than the cavitator's 15 deg for the deflection the "
+        "law sees, so the vehicle stays in the envelope but drifts in depth while the lock lasts; with the "
+        "cavitator locked the fin cannot change the vertical speed inside the cavity, so the law rides the walls, "
+        "and a cavitator held where it was in steady flight sits at the balance that Gamma_g's oscillation moves it across, so the vehicle crosses "
         "the cavity from wall to wall with a few centimetres of depth error.",
         "",
         "### A mixed out-of-distribution Monte Carlo",

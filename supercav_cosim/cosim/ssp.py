@@ -93,9 +93,10 @@ def _connectors(parent, fmu: Path) -> None:
 #: setting; libcosimpy's ``from_ssp_file(path, step_size=...)`` ignores this annotation, ``from_ssp_file(path)``
 #: honours it.
 LIBCOSIM_WORKER_THREADS = 0
-LIBCOSIM_WORKER_THREADS_WHY = (" numWorkerThreads=\"0\": libcosim steps the FMUs on its own thread. They run Python under "
-                               "one interpreter lock, so worker threads cannot step them in parallel and each step "
-                               "handed to a worker costs two cross-core wake-ups (about 100 us on 2 cores). ")
+LIBCOSIM_WORKER_THREADS_WHY = (" numWorkerThreads=\"0\": libcosim steps the FMUs on its own thread. They run "
+                               "Python under one interpreter lock, so worker threads cannot step them in parallel "
+                               "and each step handed to a worker costs two cross-core wake-ups (about 100 us on 2 "
+                               "cores). ")
 
 #: Every component's parameter set has this name, so that Ecos, which groups the sets of all components by
 #: name, sees one system-wide set (``init(parameter_set="scenario")``); libcosim takes each component's first.

@@ -44,7 +44,7 @@ from .linalg import lqr_gain
 from .nominal import NominalModel
 from .parameters import ACTIVE_SPECS, default_field
 from .plant import dive_plane_derivatives
-from .trim import LOCKABLE, level_fin, level_trim
+from .trim import LOCKABLE, level_fin, level_trim, level_trims
 
 
 @dataclass(frozen=True)
@@ -167,6 +167,27 @@ def _depth_gain(a4, b4, cfg: ActiveConfig) -> tuple[float, ...]:
     return tuple(lqr_gain(a, b, q, [[cfg.weight_input]])[0])
 
 
+def _pitch_is_stable(a4) -> bool:
+    """The linearisation's (theta, w, q) part is Hurwitz (depth, an integrator, left out): its characteristic
+    polynomial s^3 + c1 s^2 + c2 s + c3 has c1, c3 > 0 and c1 c2 > c3 (Routh-Hurwitz)."""
+    m = [row[1:] for row in a4[1:]]
+    c1 = -(m[0][0] + m[1][1] + m[2][2])
+    c2 = (m[0][0] * m[1][1] - m[0][1] * m[1][0] + m[0][0] * m[2][2] - m[0][2] * m[2][0]
+          + m[1][1] * m[2][2] - m[1][2] * m[2][1])
+    c3 = -(m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+           + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+    return c1 > 0.0 and c3 > 0.0 and c1 * c2 > c3
+
+
+def _holdable_trim(angle: float, p, planing: str, u_max_free: float):
+    """With the fin locked, the first feasible trim (:func:`~.trim.level_trims`' order) whose pitch dynamics are
+    stable: the pitch cannot be controlled, so a trim whose pitch mode diverges (on the upper wall, about
+    45 /s with the fin at 10-22 deg) cannot be held; None when no feasible trim is."""
+    stable = [t for t in level_trims("fin", angle, p, planing, u_max_free)
+              if _pitch_is_stable(_linearised(1, angle, t.theta, t.w, t.delta_c, p, planing)[0])]
+    return next((t for t in stable if t.feasible), stable[0] if stable else None)
+
+
 #: the walls' designs are linearised this far into the wall beyond the band |theta| <= (R_c - R)/L, rad
 WALL_MARGIN = math.radians(0.1)
 
@@ -180,6 +201,8 @@ def reconfiguration(locked: str, angle: float, model: NominalModel, u_max_free: 
     p, planing = model.vehicle, model.planing_model
     free = 0 if locked == "cavitator" else 1
     trim = level_trim(locked, angle, p, planing, u_max_free)
+    if locked == "fin":
+        trim = _holdable_trim(angle, p, planing, u_max_free) or trim
     if trim is None:
         theta, w, u_trim, feasible, reason = 0.0, 0.0, 0.0, False, "no level trim with |theta| <= 10 deg"
     else:
