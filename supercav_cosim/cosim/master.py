@@ -332,7 +332,21 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
 def _run(insts: dict[str, _Instance], system: System, grid: list[float], coupling: str, record: list[str],
          progress: bool, stats: dict | None, master: str, checkpoints: "_Checkpoints | None" = None) -> Trajectory:
     order = [insts[c.name] for c in system.components]
-    # what each component must read (connections + recorded) and write (connections)
+    reads, bools = _wire(insts, system, record)
+    _initialise(order, grid)
+    ticker = _Progress(grid[-1] - grid[0]) if progress else None
+    if stats is not None:
+        stats["steps"] = len(grid) - 1
+        stats["fmi_calls_per_step"] = sum(i.calls_per_step() for i in order)
+    with _HeldInterrupt() as interrupt:
+        if master == "c":
+            return _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, stats, checkpoints)
+        return _step_in_python(order, grid, coupling, record, reads, bools, ticker, interrupt, stats)
+
+
+def _wire(insts: dict[str, _Instance], system: System, record: list[str]) -> tuple[dict, dict]:
+    """Resolve what each component reads (connections and recorded columns: Reals, Booleans) and writes
+    (connections), prepare its buffers, and give it its sources; returns (reads, bools) by instance name."""
     reads: dict[str, list[str]] = {n: [] for n in insts}
     bools: dict[str, list[str]] = {n: [] for n in insts}
     writes: dict[str, list[str]] = {n: [] for n in insts}
@@ -355,10 +369,33 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
             for n in insts for i, c in enumerate(cn for cn in system.connections if cn.target == n)]
     for n, inst in insts.items():
         inst.sources = [(src.out_val, si, ti) for src, si, target, ti in plan if target is inst]
+    return reads, bools
+
+
+def _initialise(order: list[_Instance], grid: list[float]) -> None:
+    """Set up, initialise with the parameters, and exchange values so that every input sees its source's
+    initial output (one pass per component: along any acyclic chain)."""
+    for inst in order:
+        inst.call("fmi2SetupExperiment", 0, 0.0, grid[0], 1, grid[-1])
+        inst.call("fmi2EnterInitializationMode")
+        inst.apply_parameters()
+    for _ in range(len(order)):
+        for inst in order:
+            inst.read_outputs()
+        for inst in order:
+            inst.pull()
+            inst.set_inputs()
+    for inst in order:
+        inst.call("fmi2ExitInitializationMode")
+        inst.read_outputs()
+
+
+def _step_in_python(order, grid, coupling, record, reads, bools, ticker, interrupt, stats) -> Trajectory:
+    """The stepping loop of :func:`_run` in Python (``master="python"``, the reference)."""
     # recording: each step appends every recording buffer to a bytearray (the cheapest copy from Python, and
     # 8 bytes a value); the columns are picked out of them once at the end
     recorders = []   # (history bytearray, buffer as bytes, dtype, buffer positions, column positions)
-    for inst in insts.values():
+    for inst in order:
         for buf, dtype, names_ in ((inst.rec_val, np.float64, reads[inst.name]),
                                    (inst.rec_bool, np.int32, bools[inst.name])):
             pairs = [(names_.index(col.split(".", 1)[1]), j) for j, col in enumerate(record)
@@ -382,53 +419,30 @@ def _run(insts: dict[str, _Instance], system: System, grid: list[float], couplin
             data[:, [1 + j for j in col_pos]] = table[:, buf_pos]
         return Trajectory(["time"] + record, data)
 
-    # ---- initialisation, with an exchange so that every input sees its source's initial output ----
-    t0 = grid[0]
-    for inst in order:
-        inst.call("fmi2SetupExperiment", 0, 0.0, t0, 1, grid[-1])
-        inst.call("fmi2EnterInitializationMode")
-        inst.apply_parameters()
-    for _ in range(len(order)):
-        for inst in order:
-            inst.read_outputs()
-        for inst in order:
-            inst.pull()
-            inst.set_inputs()
-    for inst in order:
-        inst.call("fmi2ExitInitializationMode")
-        inst.read_outputs()
-
-    ticker = _Progress(grid[-1] - t0) if progress else None
-    if stats is not None:
-        stats["steps"] = len(grid) - 1
-        stats["fmi_calls_per_step"] = sum(i.calls_per_step() for i in order)
-    with _HeldInterrupt() as interrupt:
-        if master == "c":
-            return _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, stats, checkpoints)
-        continuous = [i for i in order if not i.sampled]
-        step_fn = _gauss_seidel_step if coupling == "gauss-seidel" else _jacobi_step
-        loop_start = _time.perf_counter()
-        for k in range(len(grid) - 1):
-            t = grid[k]
-            h = grid[k + 1] - t
-            try:
-                step_fn(order, continuous, ctypes.c_double(t), ctypes.c_double(h))
-            except FmiCallError as e:
-                if e.function != "fmi2DoStep":
-                    raise CosimError(f"step at t = {t:g} failed: {e}") from None
-                # the run ends here: the rows up to t_k (values a component had not given for t_k yet are its
-                # previous ones) are a result, for the caller to judge
-                store_row()
-                raise StepFailed(f"step at t = {t:g} failed: {e}", assemble(k + 1), t, e.instance, []) from None
-            except Exception as e:
+    continuous = [i for i in order if not i.sampled]
+    step_fn = _gauss_seidel_step if coupling == "gauss-seidel" else _jacobi_step
+    loop_start = _time.perf_counter()
+    for k in range(len(grid) - 1):
+        t = grid[k]
+        h = grid[k + 1] - t
+        try:
+            step_fn(order, continuous, ctypes.c_double(t), ctypes.c_double(h))
+        except FmiCallError as e:
+            if e.function != "fmi2DoStep":
                 raise CosimError(f"step at t = {t:g} failed: {e}") from None
+            # the run ends here: the rows up to t_k (values a component had not given for t_k yet are its
+            # previous ones) are a result, for the caller to judge
             store_row()
-            if interrupt.pending:
-                interrupt.deliver()
-            if ticker:
-                ticker.update(t + h - t0)
-        if stats is not None:
-            stats["loop_s"] = _time.perf_counter() - loop_start
+            raise StepFailed(f"step at t = {t:g} failed: {e}", assemble(k + 1), t, e.instance, []) from None
+        except Exception as e:
+            raise CosimError(f"step at t = {t:g} failed: {e}") from None
+        store_row()
+        if interrupt.pending:
+            interrupt.deliver()
+        if ticker:
+            ticker.update(t + h - grid[0])
+    if stats is not None:
+        stats["loop_s"] = _time.perf_counter() - loop_start
     for inst in continuous:  # the final row: the values after the last step, with the inputs of that step
         inst.record_latest()
     store_row()
