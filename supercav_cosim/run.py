@@ -17,6 +17,7 @@ import argparse
 import json
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 from .cosim.checkpoint import CheckpointError
@@ -133,8 +134,8 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
         try:
             trajectories[law] = simulate(
                 scenario, law, engine, coupling=coupling, fmu_dir=fmu_dir, progress=not quiet, master=master,
-                checkpoint_at=checkpoint[1] if checkpoint else None, on_checkpoint=lambda c, law=law: taken.update(
-                    {law: c}), resume=resumed.get(law))
+                checkpoint_at=checkpoint[1] if checkpoint else None, on_checkpoint=partial(taken.__setitem__, law),
+                resume=resumed.get(law))
             outcomes[law] = {"outcome": "ok"}
         except CheckpointError as e:
             raise CheckpointError(f"{checkpoint[0] if checkpoint else resume}: {e}") from None
