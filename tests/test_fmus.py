@@ -13,7 +13,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from fmi_helpers import MODELS, Instance
+from fmi_helpers import BLOCKS, MODELS, Instance
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
 from supercav_cosim.fmus import fmus_are_current
 from supercav_cosim.loop import simulate
@@ -489,3 +489,16 @@ def test_fmu_state_round_trip_restores_everything(fmus, model, inputs, params):
     inst.fmu.freeFMUstate(state)
     inst.fmu.freeFMUstate(restored)
     inst.free()
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_every_real_start_value_reads_back_as_the_declared_double(fmus, model):
+    """pythonfmu writes 16 significant digits: envelope.attack_angle_max = 0.17453292519943295 (10 deg) was
+    0.1745329251994329 in modelDescription.xml, another double.  Found comparing with the FMI 3.0
+    description (tests/test_fmi3_description.py)."""
+    block = BLOCKS[model]
+    declared = {s.name: s.default for s in block.PARAMETERS} | {s.name: s.start for s in block.INPUTS}
+    md = read_model_description(str(fmus[model]))
+    for v in md.modelVariables:
+        if v.type == "Real" and v.name in declared and v.start is not None:
+            assert float(v.start) == float(declared[v.name]), (v.name, v.start, declared[v.name])

@@ -83,7 +83,9 @@ def complete_model_description(xml: bytes, block: type[Block], generation_tool: 
         if spec.max is not None:
             typ.set("max", _fmt(spec.max) if typ.tag == "Real" else str(int(spec.max)))
         if "start" in typ.attrib and typ.tag == "Real":
-            typ.set("start", _fmt(float(typ.get("start"))))
+            # the declaration's own value: pythonfmu writes 16 significant digits, which need not read back as
+            # the same double (0.17453292519943295 became 0.1745329251994329)
+            typ.set("start", _fmt(float(spec.default if name in specs else spec.start)))
         if sv.get("causality") == "output":
             sv.set("initial", "calculated")
         elif sv.get("causality") == "parameter":
