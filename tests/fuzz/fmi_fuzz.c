@@ -136,7 +136,15 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         const size_t nvr = byte(&in) % 5;
         for (size_t i = 0; i < nvr; ++i) vr[i] = vref(&in);
         switch (op) {
-        case 0: CALL(fmi2SetupExperiment, c, byte(&in) & 1, real(&in), t = real(&in), byte(&in) & 1, real(&in)); break;
+        case 0: {
+            /* the arguments read in order (a call's argument order is the compiler's): an input is one program */
+            const int tolerance_defined = byte(&in) & 1;
+            const double tolerance = real(&in), start = real(&in);
+            const int stop_defined = byte(&in) & 1;
+            const double stop = real(&in);
+            CALL(fmi2SetupExperiment, c, tolerance_defined, tolerance, t = start, stop_defined, stop);
+            break;
+        }
         case 1: CALL(fmi2EnterInitializationMode, c); break;
         case 2: CALL(fmi2ExitInitializationMode, c); break;
         case 3:
@@ -185,7 +193,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             if (st <= fmi2Warning) {
                 size_t m = n;
                 if (op == 14) {
-                    const size_t at = ((size_t)byte(&in) << 8 | byte(&in)) % n;
+                    const size_t high = byte(&in);
+                    const size_t at = (high << 8 | byte(&in)) % n;
                     if (byte(&in) & 1) bytes[at] ^= (fmi2Byte)(1 + byte(&in) % 255);
                     else m = at;
                 }
