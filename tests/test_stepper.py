@@ -174,6 +174,28 @@ def test_no_compiler_is_a_clear_error(monkeypatch, tmp_path):
     assert not list((tmp_path / "cache").iterdir())   # nothing half-written left behind
 
 
+def test_without_a_writable_home_the_loop_is_compiled_into_a_private_temporary_folder(monkeypatch, tmp_path):
+    """A read-only home (here: a file where the cache folder would go, as root ignores permissions) must not
+    stop the default master: the compiled loop goes to <tmp>/supercav-cosim-<uid>, made 0700."""
+    import tempfile
+    home = tmp_path / "home"
+    home.write_text("not a folder")
+    monkeypatch.setattr(stepper, "_LIBRARY", [])
+    monkeypatch.delenv("SUPERCAV_COSIM_CACHE", raising=False)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    monkeypatch.setenv("HOME", str(home))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    lib = stepper.compiled_stepper()
+    private = tmp_path / "tmp" / f"supercav-cosim-{os.getuid()}"
+    assert Path(lib._name).parent == private and (private.stat().st_mode & 0o777) == 0o700
+    # a folder there that others can write is not used
+    monkeypatch.setattr(stepper, "_LIBRARY", [])
+    private.chmod(0o777)
+    with pytest.raises(CosimError, match="cannot write its compiled loop"):
+        stepper.compiled_stepper()
+
+
 def test_an_unknown_master_is_refused(fmus):
     from supercav_cosim.cosim.system import System
     with pytest.raises(CosimError, match="unknown master 'fortran'"):

@@ -2,8 +2,10 @@
 
 :func:`compiled_stepper` returns the loaded library, compiling ``stepper.c`` first when no cached build of
 this exact source is there.  The cache is ``$SUPERCAV_COSIM_CACHE``, else ``$XDG_CACHE_HOME/supercav-cosim``,
-else ``~/.cache/supercav-cosim``; a build goes to a temporary file renamed into place, so processes that
-compile at once (a campaign's workers) never load a half-written library.  :class:`CStepper` lays a system's
+else ``~/.cache/supercav-cosim``; where that cannot be written (a read-only home), a folder of this user's
+own in the temporary directory (created 0700, and used only if it is this user's and no one else can write
+it).  A build goes to a temporary file renamed into place, so processes that compile at once (a campaign's
+workers) never load a half-written library.  :class:`CStepper` lays a system's
 instances out as the C structures and runs steps.
 
 The library calls no Python and takes no lock: it is loaded with :class:`ctypes.CDLL`, which releases the
@@ -39,6 +41,31 @@ def cache_dir() -> Path:
     return Path(base) / "supercav-cosim"
 
 
+def _private_temporary_folder() -> Path | None:
+    """``<tmp>/supercav-cosim-<uid>``, created 0700; None unless it is this user's and only this user's to write
+    (a library loaded from a folder others can write could be anyone's)."""
+    folder = Path(tempfile.gettempdir()) / f"supercav-cosim-{os.getuid()}"
+    try:
+        folder.mkdir(mode=0o700, exist_ok=True)
+        st = folder.lstat()
+    except OSError:
+        return None
+    if not folder.is_dir() or folder.is_symlink() or st.st_uid != os.getuid() or st.st_mode & 0o022:
+        return None
+    return folder
+
+
+def _writable(folder: Path) -> str | None:
+    """A new temporary file in ``folder`` (created if missing), or None where that cannot be done."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, partial = tempfile.mkstemp(prefix=".stepper-", suffix=".so", dir=folder)
+    except OSError:
+        return None
+    os.close(fd)
+    return partial
+
+
 def compiled_stepper() -> ctypes.CDLL:
     """The C stepping loop, compiled on first use and then loaded from the cache; raises :class:`CosimError`
     when it cannot be compiled (no gcc, or no writable cache folder)."""
@@ -46,16 +73,22 @@ def compiled_stepper() -> ctypes.CDLL:
         return _LIBRARY[0]
     source = SOURCE.read_bytes()
     digest = hashlib.sha256(source + " ".join(CFLAGS).encode() + platform.machine().encode()).hexdigest()[:16]
-    folder = cache_dir()
-    library = folder / f"stepper-{digest}.so"
-    if not library.is_file():
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            fd, partial = tempfile.mkstemp(prefix=".stepper-", suffix=".so", dir=folder)
-            os.close(fd)
-        except OSError as e:
-            raise CosimError(f"the C master cannot write its compiled loop to {folder}: {e.strerror} "
-                             "(set SUPERCAV_COSIM_CACHE, or use --master python)") from None
+    name = f"stepper-{digest}.so"
+    folders = [cache_dir()]
+    if not os.environ.get("SUPERCAV_COSIM_CACHE"):
+        folders.append(_private_temporary_folder())
+    folders = [f for f in folders if f is not None]
+    library = next((f / name for f in folders if (f / name).is_file()), None)
+    if library is None:
+        partial, folder = None, None
+        for folder in folders:
+            partial = _writable(folder)
+            if partial:
+                break
+        if partial is None:
+            raise CosimError(f"the C master cannot write its compiled loop to {' or '.join(map(str, folders))} "
+                             "(set SUPERCAV_COSIM_CACHE, or use --master python)")
+        library = folder / name
         try:
             subprocess.run(["gcc", *CFLAGS, str(SOURCE), "-o", partial], check=True, capture_output=True, text=True)
             os.replace(partial, library)
