@@ -108,6 +108,30 @@ def test_with_the_fin_locked_the_law_takes_the_trim_whose_pitch_is_stable():
     assert rc.theta == trims[1].theta and rc.u_trim == pytest.approx(trims[1].delta_c) and rc.feasible
 
 
+def test_a_locked_actuator_is_asked_for_a_position_it_can_show_it_reaches():
+    """The probe: the two-actuator trim (fin 5.69 deg) when it is more than twice the release threshold
+    (2 x 0.5 deg) from the lock angle, else the lock angle moved by 1 deg towards it."""
+    from supercav_cosim.model.active import probe_command
+    trim, thr = math.radians(5.69), math.radians(0.5)
+    assert probe_command(trim, math.radians(20.0), thr) == trim
+    assert math.degrees(probe_command(trim, math.radians(6.0), thr)) == pytest.approx(5.0)
+    assert math.degrees(probe_command(trim, math.radians(5.0), thr)) == pytest.approx(6.0)
+    assert math.degrees(probe_command(trim, trim, thr)) == pytest.approx(6.69)
+
+
+def test_a_lock_at_the_trim_is_released_when_it_ends():
+    """The fin locked at 6 deg, 0.3 deg from the trim the law then asked of it: a freed servo stopped within
+    the 0.5 deg release threshold, the monitor never released it and the vehicle, flown on the cavitator
+    alone, left the envelope at 13.9 s.  Now released 3 ms after the lock ends, and the depth is held."""
+    lock = ["faults.fin.stuck.enabled=true", "faults.fin.stuck.hold=false", "faults.fin.stuck.angle=0.1047",
+            "faults.fin.stuck.onset=9.0", "faults.fin.stuck.end=10.0"]
+    run = _law_runs(lock, laws=("ftc_active",))["ftc_active"]
+    t = run.time
+    released = t[np.nonzero((t >= 10.0) & (run["controller.fin_locked"] < 0.5))[0][0]]
+    assert 10.0 < released <= 10.01
+    assert np.abs(run["plant.z"] + 1.0)[t >= 12.0].max() < 0.005
+
+
 def _law_runs(overrides, laws=("ftc_constrained", "ftc_active")):
     s = load_scenario(LIMITS, [f"simulation.laws={list(laws)!r}".replace("'", '"')] + overrides)
     return {law: simulate(s, law, engine="monolithic") for law in laws}

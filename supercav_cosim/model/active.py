@@ -245,6 +245,15 @@ def wall_side(x: tuple, z_d: float, side: int, cfg: ActiveConfig, V: float, band
     return side
 
 
+def probe_command(trim: float, lock_angle: float, release_threshold: float) -> float:
+    """What the law asks of a locked actuator, so that it shows when it moves again: its two-actuator trim; or,
+    when that lies within twice ``fdi.release_threshold`` of the lock angle (a servo freed there would stop
+    short of the release), the lock angle moved by twice the threshold towards the trim."""
+    if abs(trim - lock_angle) > 2.0 * release_threshold:
+        return trim
+    return lock_angle + math.copysign(2.0 * release_threshold, trim - lock_angle)
+
+
 def reconfigured_command(rc: Reconfiguration, x: tuple, z_d: float, sigma: float, side: int = 0) -> float:
     """The free actuator's command u = u* - K e (before the limits); on the walls, that of wall ``side``."""
     z, theta, w, q = x

@@ -29,7 +29,7 @@ from typing import Any, ClassVar, Mapping
 from .control import (ActuatorLimits, ControlGains, ControlSample, FilterMemory, adaptive_ftc_control,
                       adaptive_gain, advance_adaptation, advance_filter_memory, backstepping_control,
                       constrained_ftc_control)
-from .active import (ActiveConfig, ActiveMemory, Monitor, Reconfiguration, monitor_update,
+from .active import (ActiveConfig, ActiveMemory, Monitor, Reconfiguration, monitor_update, probe_command,
                      reconfiguration, reconfigured_command, wall_side)
 from .faults import ActuatorFaults, ActuatorState, actuator_output, saturation, window_times
 from .nominal import NominalModel
@@ -366,10 +366,10 @@ class ControllerBlock(Block):
         new = new._replace(sigma=sigma, wall=wall)
         u_law = [0.0, 0.0]
         u_law[1 - i] = reconfigured_command(rc, inputs[:4], ref.x1d[0], sigma, wall)
-        # the locked actuator is asked for its trim with both free, so that it shows when it moves again
+        # the locked actuator is asked for a position it shows it can reach when it moves again
         if self._free_trim is None:
             self._free_trim = free_trim(cfg.model.vehicle, cfg.model.planing_model)
-        u_law[i] = self._free_trim[i]
+        u_law[i] = probe_command(self._free_trim[i], monitors[i].angle, cfg.active.release_threshold)
         u = []
         for j in range(2):
             target = saturation(u_law[j], limits.u_max[j])
