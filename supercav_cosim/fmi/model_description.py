@@ -30,6 +30,31 @@ def _fmt(x: float) -> str:
     return repr(float(x))
 
 
+def add_units(unit_defs: ET.Element, units: set[str]) -> None:
+    """A Unit element in ``unit_defs`` per unit, with its SI base units and its display unit (FMI 2.0 and 3.0
+    write them alike)."""
+    for u in sorted(units):
+        ue = ET.SubElement(unit_defs, "Unit", name=u)
+        ET.SubElement(ue, "BaseUnit", {k: str(v) for k, v in BASE_UNITS[u].items()})
+        if u in DISPLAY_UNITS:
+            d, factor = DISPLAY_UNITS[u]
+            ET.SubElement(ue, "DisplayUnit", name=d, factor=repr(factor))
+
+
+def output_dependencies(block: type[Block], key: dict[str, int]) -> list[tuple[str, dict[str, str]]]:
+    """(output name, its dependency attributes) per output of ``block`` (its FEEDTHROUGH); ``key`` gives what
+    a dependency is written as (FMI 2.0: the variable's 1-based index, FMI 3.0: its value reference).  An
+    empty list says: no input (without the attribute, an output would depend on every variable)."""
+    out = []
+    for sig in block.OUTPUTS:
+        deps = block.FEEDTHROUGH.get(sig.name, [])
+        attrs = {"dependencies": " ".join(str(key[d]) for d in deps)}
+        if deps:
+            attrs["dependenciesKind"] = " ".join("dependent" for _ in deps)
+        out.append((sig.name, attrs))
+    return out
+
+
 def complete_model_description(xml: bytes, block: type[Block], generation_tool: str,
                                needs_execution_tool: bool = False, guid: str | None = None) -> bytes:
     """pythonfmu's modelDescription.xml with units, bounds, initial, dependencies, InitialUnknowns and the
@@ -93,12 +118,7 @@ def complete_model_description(xml: bytes, block: type[Block], generation_tool: 
 
     # UnitDefinitions go right after CoSimulation
     unit_defs = ET.Element("UnitDefinitions")
-    for u in sorted(units):
-        ue = ET.SubElement(unit_defs, "Unit", name=u)
-        ET.SubElement(ue, "BaseUnit", {k: str(v) for k, v in BASE_UNITS[u].items()})
-        if u in DISPLAY_UNITS:
-            d, factor = DISPLAY_UNITS[u]
-            ET.SubElement(ue, "DisplayUnit", name=d, factor=repr(factor))
+    add_units(unit_defs, units)
     root.insert(list(root).index(cs) + 1, unit_defs)
 
     structure = root.find("ModelStructure")
@@ -106,13 +126,9 @@ def complete_model_description(xml: bytes, block: type[Block], generation_tool: 
         structure.remove(child)
     outputs = ET.SubElement(structure, "Outputs")
     initial = ET.SubElement(structure, "InitialUnknowns")
-    for sig in block.OUTPUTS:
-        deps = block.FEEDTHROUGH.get(sig.name, [])
-        attrs = {"index": str(index[sig.name]), "dependencies": " ".join(str(index[d]) for d in deps)}
-        if deps:
-            attrs["dependenciesKind"] = " ".join("dependent" for _ in deps)
-        ET.SubElement(outputs, "Unknown", attrs)
+    for name, attrs in output_dependencies(block, index):
+        ET.SubElement(outputs, "Unknown", {"index": str(index[name]), **attrs})
         # during initialisation an output may depend on any parameter and input: no dependencies attribute
-        ET.SubElement(initial, "Unknown", index=str(index[sig.name]))
+        ET.SubElement(initial, "Unknown", index=str(index[name]))
     text = ET.tostring(root, encoding="unicode")
     return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")

@@ -14,7 +14,7 @@ from xml.etree import ElementTree as ET
 
 from ..model.blocks import Block
 from ..model.specs import ParameterSpec, SignalSpec
-from .model_description import BASE_UNITS, DISPLAY_UNITS, _fmt
+from .model_description import _fmt, add_units, output_dependencies
 
 #: FMI 3.0 type elements by the declarations' kinds
 TYPES = {float: "Float64", int: "Int32", bool: "Boolean"}
@@ -109,21 +109,11 @@ def model_description3(block: type[Block], model_identifier: str, instantiation_
     ET.SubElement(variables, "Float64", name="time", valueReference=str(vrs["time"]), causality="independent",
                   variability="continuous", description="Simulation time", unit="s")
     units.add("s")
-    for u in sorted(units):
-        ue = ET.SubElement(unit_defs, "Unit", name=u)
-        ET.SubElement(ue, "BaseUnit", {k: str(v) for k, v in BASE_UNITS[u].items()})
-        if u in DISPLAY_UNITS:
-            d, factor = DISPLAY_UNITS[u]
-            ET.SubElement(ue, "DisplayUnit", name=d, factor=repr(factor))
+    add_units(unit_defs, units)
 
     structure = ET.SubElement(root, "ModelStructure")
-    for sig in block.OUTPUTS:
-        deps = block.FEEDTHROUGH.get(sig.name, [])
-        # an empty list: depends on no input (without the attribute it would depend on every variable)
-        attrs = {"valueReference": str(vrs[sig.name]), "dependencies": " ".join(str(vrs[d]) for d in deps)}
-        if deps:
-            attrs["dependenciesKind"] = " ".join("dependent" for _ in deps)
-        ET.SubElement(structure, "Output", attrs)
+    for name, attrs in output_dependencies(block, vrs):
+        ET.SubElement(structure, "Output", {"valueReference": str(vrs[name]), **attrs})
     for sig in block.OUTPUTS:
         # during initialisation an output may depend on any parameter and input: no dependencies attribute
         ET.SubElement(structure, "InitialUnknown", valueReference=str(vrs[sig.name]))
