@@ -428,12 +428,10 @@ def _step_in_python(order, grid, coupling, record, reads, bools, ticker, interru
         try:
             step_fn(order, continuous, ctypes.c_double(t), ctypes.c_double(h))
         except FmiCallError as e:
-            if e.function != "fmi2DoStep":
-                raise CosimError(f"step at t = {t:g} failed: {e}") from None
-            # the run ends here: the rows up to t_k (values a component had not given for t_k yet are its
-            # previous ones) are a result, for the caller to judge
-            store_row()
-            raise StepFailed(f"step at t = {t:g} failed: {e}", assemble(k + 1), t, e.instance, []) from None
+            def rows_to_k(k=k):
+                store_row()
+                return assemble(k + 1)
+            raise _failed_step(e, t, rows_to_k) from None
         except Exception as e:
             raise CosimError(f"step at t = {t:g} failed: {e}") from None
         store_row()
@@ -447,6 +445,15 @@ def _step_in_python(order, grid, coupling, record, reads, bools, ticker, interru
         inst.record_latest()
     store_row()
     return assemble(len(grid))
+
+
+def _failed_step(e: FmiCallError, t: float, rows) -> CosimError:
+    """What a call that failed in the step from t raises, in either loop: for fmi2DoStep, StepFailed with the
+    rows up to t (``rows()``; values a component had not given for t yet are its previous ones), a result for
+    the caller to judge; for any other call, CosimError."""
+    if e.function != "fmi2DoStep":
+        return CosimError(f"step at t = {t:g} failed: {e}")
+    return StepFailed(f"step at t = {t:g} failed: {e}", rows(), t, e.instance, [])
 
 
 #: the C loop returns to Python about this often (s of wall time): progress, and Ctrl-C, are seen then
@@ -488,9 +495,7 @@ def _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, s
             try:
                 check_status(failure.status, inst.name, function, detail)
             except FmiCallError as e:
-                if function != "fmi2DoStep":
-                    raise CosimError(f"step at t = {t:g} failed: {e}") from None
-                raise StepFailed(f"step at t = {t:g} failed: {e}", assemble(k + 1), t, e.instance, []) from None
+                raise _failed_step(e, t, lambda: assemble(k + 1)) from None
         if k == take:
             checkpoints.take(k, stepper)
         if interrupt.pending:
