@@ -18,13 +18,21 @@ def fmu_paths(out: str | Path) -> dict[str, Path]:
     return {slave_model(s): Path(out) / f"{slave_model(s)}.fmu" for s in slaves()}
 
 
-def fmus_are_current(out: str | Path, runtime: str = "bundled") -> bool:
-    """True when every FMU in ``out`` exists and was built from the current sources with ``runtime``."""
+def fmu_folder(fmi_version: int = 2) -> Path:
+    """Where the FMUs of ``fmi_version`` are built by default: ``build/`` for FMI 2.0, ``build/fmi3/`` for
+    FMI 3.0 (the same model identifiers, so the same file names)."""
+    return BUILD_DIR if fmi_version == 2 else BUILD_DIR / f"fmi{fmi_version}"
+
+
+def fmus_are_current(out: str | Path, runtime: str = "bundled", fmi_version: int = 2) -> bool:
+    """True when every FMU in ``out`` exists and was built for ``fmi_version`` from the current sources with
+    ``runtime``."""
     digest = source_hash(slaves(), runtime)
-    return all(fmu_is_current(path, model, digest) for model, path in fmu_paths(out).items())
+    return all(fmu_is_current(path, model, digest, fmi_version) for model, path in fmu_paths(out).items())
 
 
-def build_fmus(out: str | Path = BUILD_DIR, quiet: bool = True, runtime: str = "bundled") -> dict[str, Path]:
+def build_fmus(out: str | Path = BUILD_DIR, quiet: bool = True, runtime: str = "bundled",
+               fmi_version: int = 2) -> dict[str, Path]:
     """Build the FMUs into ``out``, one per slave in ``fmu_src/``.
 
     Parameters
@@ -36,6 +44,8 @@ def build_fmus(out: str | Path = BUILD_DIR, quiet: bool = True, runtime: str = "
     runtime : {"bundled", "system"}
         Each FMU carries this interpreter's runtime (self-contained), or uses the one installed here
         (:mod:`.fmi.runtime`).
+    fmi_version : {2, 3}
+        FMI 2.0 or FMI 3.0 co-simulation FMUs (:func:`~.fmi.build.build_fmu`).
 
     Returns
     -------
@@ -50,7 +60,7 @@ def build_fmus(out: str | Path = BUILD_DIR, quiet: bool = True, runtime: str = "
     digest = source_hash(slaves(), runtime)
     built = {}
     for slave in slaves():
-        path = build_fmu(slave, out, digest, runtime)
+        path = build_fmu(slave, out, digest, runtime, fmi_version)
         built[path.stem] = path
         if not quiet:
             print(f"built {path}")

@@ -24,10 +24,9 @@ from .cosim.master import run_system
 from .cosim.system import Component, StepFailed, System
 from .cosim.timegrid import communication_points
 from .cosim.trajectory import Trajectory
-from .fmus import build_fmus, fmus_are_current
+from .fmus import build_fmus, fmu_folder, fmus_are_current
 from .loop_description import LOOP, LoopDescription
 from .model.specs import EnvelopeError
-from .project import BUILD_DIR
 from .scenario import Scenario
 
 ENGINES = ("cosim", "monolithic")
@@ -65,7 +64,7 @@ def loop_system(scenario: Scenario, law: str, fmu_dir: str | Path, loop: LoopDes
 def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str | None = None,
              fmu_dir: str | Path | None = None, progress: bool = False, stats: dict | None = None,
              loop: LoopDescription = LOOP, master: str = "c", checkpoint_at: float | None = None,
-             on_checkpoint=None, resume=None) -> Trajectory:
+             on_checkpoint=None, resume=None, fmi_version: int = 2) -> Trajectory:
     """Run the closed loop of ``scenario`` with control law ``law`` through ``engine``.
 
     Parameters
@@ -79,7 +78,8 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
     coupling : {"gauss-seidel", "jacobi"}, optional
         The co-simulation's coupling order (default: the scenario's); ignored by the monolithic engine.
     fmu_dir : str or Path, optional
-        Where the FMUs are (default ``build/``); built there first when missing or stale.
+        Where the FMUs are (default ``build/``, ``build/fmi3/`` for FMI 3.0); built there first when missing or
+        stale.
     progress : bool
         Report progress (and FMU builds) on stderr.
     stats : dict, optional
@@ -91,6 +91,8 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
         The co-simulation master's stepping loop (:func:`~.cosim.master.run_system`); the same bytes either way.
     checkpoint_at, on_checkpoint, resume
         Take a checkpoint of the co-simulation, or resume from one (:func:`~.cosim.master.run_system`).
+    fmi_version : {2, 3}
+        Co-simulate the FMI 2.0 FMUs or the FMI 3.0 ones (the same blocks; the same bytes).
 
     Returns
     -------
@@ -116,9 +118,9 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
         if checkpoint_at is not None or resume is not None:
             raise ValueError("checkpoints are of co-simulations (engine 'cosim')")
         return simulate_monolithic(scenario, law, loop)
-    fmu_dir = Path(fmu_dir) if fmu_dir is not None else BUILD_DIR
-    if not fmus_are_current(fmu_dir):
-        build_fmus(fmu_dir, quiet=not progress)
+    fmu_dir = Path(fmu_dir) if fmu_dir is not None else fmu_folder(fmi_version)
+    if not fmus_are_current(fmu_dir, fmi_version=fmi_version):
+        build_fmus(fmu_dir, quiet=not progress, fmi_version=fmi_version)
     try:
         return run_system(loop_system(scenario, law, fmu_dir, loop), scenario.start, scenario.stop, scenario.step,
                           scenario.event_times(), coupling or scenario.coupling, record=loop.columns()[1:],

@@ -25,7 +25,7 @@ from .cosim.checkpoint import read_file as read_checkpoints
 from .cosim.checkpoint import write_file as write_checkpoints
 from .cosim.master import MASTERS
 from .cosim.system import CosimError
-from .fmi.build import BuildError
+from .fmi.build import FMI_VERSIONS, BuildError
 from .catalog import listing
 from .loop import ENGINES, Diverged, simulate
 from .project import RESULTS_DIR
@@ -45,7 +45,7 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     p.add_argument("--engine", choices=ENGINES, default="cosim",
                    help="cosim: the loop's FMUs driven by the fmpy master (default; builds the FMUs in build/ when "
                         "they are missing or older than their sources); monolithic: the in-process library loop")
-    p.add_argument("--fmu-dir", default=None, metavar="DIR", help="where the FMUs are (default: ./build)")
+    p.add_argument("--fmu-dir", default=None, metavar="DIR", help="where the FMUs are (default: ./build; ./build/fmi3 with --fmi 3)")
     p.add_argument("--coupling", choices=COUPLINGS, default=None,
                    help="co-simulation coupling order (default: the scenario's, else gauss-seidel)")
     p.add_argument("--master", choices=MASTERS, default="c",
@@ -60,6 +60,9 @@ def _parser(prog: str) -> argparse.ArgumentParser:
                    help="override a scenario key, e.g. --set plant.sigma=0.031 (repeatable)")
     p.add_argument("--plot", action="store_true", help="also write DIR/<scenario>/<scenario>.png: the states "
                    "against their references, the deflections and rho_hat of every law, the fault onset marked")
+    p.add_argument("--fmi", type=int, choices=FMI_VERSIONS, default=2,
+                   help="co-simulate the FMI 2.0 FMUs (default) or the FMI 3.0 ones (built into ./build/fmi3 "
+                        "unless --fmu-dir says otherwise): the same blocks and the same results")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return p
 
@@ -68,7 +71,7 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
                  overrides: list[str] | tuple[str, ...] = (), quiet: bool = True,
                  fmu_dir: str | Path | None = None, plot: bool = False, source: str | None = None,
                  master: str = "c", csv: bool = True, checkpoint: tuple[str | Path, float] | None = None,
-                 resume: str | Path | None = None) -> Path:
+                 resume: str | Path | None = None, fmi_version: int = 2) -> Path:
     """Load a scenario, simulate every one of its laws and write the results.
 
     Parameters
@@ -86,7 +89,7 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
     quiet : bool
         Print nothing but errors.
     fmu_dir : str or Path, optional
-        Where the FMUs are (default ``build/``).
+        Where the FMUs are (default ``build/``, ``build/fmi3/`` for FMI 3.0).
     plot : bool
         Also write ``<scenario>.png`` (report.scenario_figure) into the result folder.
     source : str, optional
@@ -100,6 +103,8 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
         (:mod:`~.cosim.checkpoint`), once every law has run.
     resume : path, optional
         Start every law's co-simulation from its checkpoint in this file instead of from the start.
+    fmi_version : {2, 3}
+        Co-simulate the FMI 2.0 FMUs or the FMI 3.0 ones (:func:`~.loop.simulate`).
 
     Returns
     -------
@@ -135,7 +140,7 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
             trajectories[law] = simulate(
                 scenario, law, engine, coupling=coupling, fmu_dir=fmu_dir, progress=not quiet, master=master,
                 checkpoint_at=checkpoint[1] if checkpoint else None, on_checkpoint=partial(taken.__setitem__, law),
-                resume=resumed.get(law))
+                resume=resumed.get(law), fmi_version=fmi_version)
             outcomes[law] = {"outcome": "ok"}
         except CheckpointError as e:
             raise CheckpointError(f"{checkpoint[0] if checkpoint else resume}: {e}") from None
@@ -143,7 +148,7 @@ def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupl
             trajectories[law] = d.trajectory
             outcomes[law] = {"outcome": "diverged", "diverged_at": d.time, "reason": d.reason}
     extra = {"engine": engine, "coupling": coupling if engine == "cosim" else None,
-             "master": master if engine == "cosim" else None,
+             "master": master if engine == "cosim" else None, "fmi": fmi_version if engine == "cosim" else None,
              "wall_time_s": round(time.perf_counter() - t0, 3)}
     def figure(folder: Path) -> None:
         from .report import scenario_figure
@@ -176,7 +181,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.ru
         for path in args.scenarios:
             folder = run_scenario(path, args.out, args.engine, args.coupling, args.set, args.quiet, args.fmu_dir,
                                   args.plot, master=args.master, resume=args.resume,
-                                  checkpoint=(args.checkpoint, args.checkpoint_at) if args.checkpoint else None)
+                                  checkpoint=(args.checkpoint, args.checkpoint_at) if args.checkpoint else None,
+                                  fmi_version=args.fmi)
             if not args.quiet:
                 print(f"{path}: results in {folder}/")
             for law, m in json.loads((folder / "metrics.json").read_text(encoding="utf-8"))["laws"].items():

@@ -19,3 +19,22 @@ def fmus(tmp_path_factory):
     """The FMUs of the loop, built once per test session from the current sources."""
     from supercav_cosim.fmus import build_fmus
     return build_fmus(tmp_path_factory.mktemp("fmus"))
+
+
+@pytest.fixture(scope="session")
+def fmus3(tmp_path_factory):
+    """The FMI 3.0 FMUs of the loop (``build --fmi 3``), built once per test session."""
+    from supercav_cosim.fmus import build_fmus
+    return build_fmus(tmp_path_factory.mktemp("fmus3"), fmi_version=3)
+
+
+@pytest.fixture(scope="session")
+def fmus_of(request):
+    """FMI version -> the loop's FMUs of that version (``fmus`` or ``fmus3``), each set built on first use."""
+    fixtures = {2: "fmus", 3: "fmus3"}
+
+    class Built(dict):
+        def __missing__(self, version):
+            self[version] = request.getfixturevalue(fixtures[version])
+            return self[version]
+    return Built()

@@ -14,6 +14,8 @@ from supercav_cosim.loop_description import LOOP
 #: per-FMU test runs over these, so a block added to the loop is tested without editing a list
 BLOCKS = {c.model: c.block for c in LOOP.components}
 MODELS = list(BLOCKS)
+#: the FMI versions the FMUs are built for (conftest.py ``fmus_of``), which a test of FMU behaviour runs over
+FMI_VERSIONS = (2, 3)
 
 
 class Instance:

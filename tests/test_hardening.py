@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmi_helpers import MODELS, Instance
+from fmi_helpers import FMI_VERSIONS, MODELS, Instance
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
 from supercav_cosim.loop import Diverged, simulate
 from supercav_cosim.scenario import load_scenario
@@ -183,23 +183,30 @@ def test_a_run_that_stays_in_the_envelope_says_ok(tmp_path):
 # ---------------------------------------------------------------------------------------------
 # Memory
 # ---------------------------------------------------------------------------------------------
+#: one cycle's life cycle calls, by FMI version (fmpy's FMU2Slave, FMU3Slave)
+_CYCLE = {2: ("FMU2Slave", "f.instantiate(); f.setupExperiment(startTime=0.0); f.enterInitializationMode()"),
+          3: ("FMU3Slave", "f.instantiate(); f.enterInitializationMode(startTime=0.0)")}
+
+
+@pytest.mark.parametrize("version", FMI_VERSIONS)
 @pytest.mark.parametrize("model", ["SupercavitatingVehicle", "SensorFaultInjector"])
-def test_instantiate_and_free_in_a_loop_keeps_memory_flat(fmus, tmp_path, model):
+def test_instantiate_and_free_in_a_loop_keeps_memory_flat(fmus_of, tmp_path, model, version):
     """Measured before the fix: 11 KB a cycle (6.4 KB with C-side values), from pythonfmu's findClass running the
     slave module again on every fmi2Instantiate.  Budget: 1 KB a cycle (the issue's 10 MB for 10,000)."""
+    slave, start = _CYCLE[version]
     script = tmp_path / "cycles.py"
     script.write_text("\n".join([
         "import gc, sys, tempfile",
         "from fmpy import extract, read_model_description",
-        "from fmpy.fmi2 import FMU2Slave",
-        f"path = {str(fmus[model])!r}",
+        f"from fmpy.fmi{version} import {slave}",
+        f"path = {str(fmus_of[version][model])!r}",
         "md = read_model_description(path); d = extract(path, tempfile.mkdtemp())",
         "def rss():",
         "    return int(open('/proc/self/statm').read().split()[1]) * 4096",
         "def cycle():",
-        "    f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,",
+        f"    f = {slave}(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,",
         "                  instanceName='x')",
-        "    f.instantiate(); f.setupExperiment(startTime=0.0); f.enterInitializationMode()",
+        f"    {start}",
         "    f.exitInitializationMode()",
         "    for k in range(10): f.doStep(k * 1e-3, 1e-3)",
         "    f.terminate(); f.freeInstance()",

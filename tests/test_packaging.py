@@ -67,7 +67,8 @@ def test_the_wheel_carries_the_slaves_the_scenarios_and_the_native_sources(insta
     for rel in ("fmu_src", "scenarios", "scenarios/campaigns"):
         files = sorted(p.name for p in (ROOT / rel).glob("*.*"))
         assert files and all(f"supercav_cosim/_shipped/{rel}/{f}" in names for f in files), rel
-    assert "supercav_cosim/fmi/native/fmu_shim.c" in names
+    for native in ("fmu_shim.c", "fmi3_functions.c", "shim.h"):
+        assert f"supercav_cosim/fmi/native/{native}" in names, native
     assert "supercav_cosim/cosim/native/stepper.c" in names   # the C master compiles it on first use
     assert not any(n.startswith(("build/", "results/", "tests/")) for n in names)
 
@@ -96,6 +97,14 @@ def test_installed_build_and_run_from_an_empty_folder(installed, installed_build
     # the console script mirrors the modules
     r = _run([script, "run", "--list"], empty)
     assert r.returncode == 0 and all(name in r.stdout for name in ("paper_step_faults", "fault_grid"))
+    # the FMI 3.0 FMUs: built beside them, and the same CSV bytes
+    r = _run([python, "-m", "supercav_cosim.run", "paper_step_faults", "--fmi", "3", "--out", "results3", "--quiet"],
+             empty)
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in (empty / "build" / "fmi3").glob("*.fmu")) == sorted(f"{m}.fmu" for m in MODELS)
+    for law in ("ftc", "backstepping"):
+        assert (empty / "results3" / "paper_step_faults" / f"{law}.csv").read_bytes() == \
+            (folder / f"{law}.csv").read_bytes()
 
 
 def test_installed_commands_find_their_shipped_inputs(installed, tmp_path):

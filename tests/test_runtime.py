@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 
-from fmi_helpers import MODELS
+from fmi_helpers import FMI_VERSIONS, MODELS
 from supercav_cosim.model.blocks import ControllerBlock, FaultBlock, PlantBlock, SensorBlock
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,8 +35,9 @@ assert set(CASES) == set(MODELS), "every FMU of the loop needs its case here"
 STEPS, H = 2000, 0.01   # 20 s
 
 
-def test_each_fmu_is_self_contained_and_small(fmus):
-    for model, path in fmus.items():
+@pytest.mark.parametrize("version", FMI_VERSIONS)
+def test_each_fmu_is_self_contained_and_small(fmus_of, version):
+    for model, path in fmus_of[version].items():
         assert path.stat().st_size <= 5 * 2**20, (model, path.stat().st_size)
         md = read_model_description(str(path))
         assert md.coSimulation.needsExecutionTool is False
@@ -77,12 +78,15 @@ def _hidden_pythons():
 
 @pytest.mark.skipif(os.geteuid() != 0 or shutil.which("unshare") is None,
                     reason="needs root and unshare(1) for a private mount namespace (CI runs as root)")
+@pytest.mark.parametrize("version", FMI_VERSIONS)
 @pytest.mark.parametrize("model", MODELS)
-def test_fmu_runs_where_no_python_is_installed(fmus, model, tmp_path):
-    """The C host in a private mount namespace where the Python that built the FMU, and every other Python on
-    the machine, is covered (a tmpfs over each installation, /dev/null over each interpreter and libpython), with
-    an empty environment: it instantiates, steps 20 s and gives the library's outputs, bit for bit."""
+def test_fmu_runs_where_no_python_is_installed(fmus_of, model, version, tmp_path):
+    """The C host (FMI 2.0 or FMI 3.0, by the FMU) in a private mount namespace where the Python that built the
+    FMU, and every other Python on the machine, is covered (a tmpfs over each installation, /dev/null over each
+    interpreter and libpython), with an empty environment: it instantiates, steps 20 s and gives the library's
+    outputs, bit for bit."""
     import fmpy
+    fmus = fmus_of[version]
     host = tmp_path / "fmu_host"
     subprocess.run(["gcc", "-O2", f"-I{Path(fmpy.__file__).parent / 'c-code'}", str(ROOT / "tests/c_host/fmu_host.c"),
                     "-o", str(host), "-ldl", "-lm"], check=True)
@@ -111,7 +115,7 @@ def test_fmu_runs_where_no_python_is_installed(fmus, model, tmp_path):
     assert not any(str(tmp_path).startswith(d) for d in dirs)
     r = subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    assert "instantiate x ok" in r.stdout, r.stdout[-3000:]
+    assert f"dlopen ok fmi{version}" in r.stdout and "instantiate x ok" in r.stdout, r.stdout[-3000:]
     got = {}
     for line in r.stdout.splitlines():
         parts = line.split()

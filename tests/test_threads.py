@@ -1,13 +1,13 @@
 """FMU calls from native threads (tests/c_host/thread_host.c, pthreads), as libcosim and Ecos make them: two
 instances stepped at the same time from two threads, and one instance stepped from alternating threads, give
-what a sequential run gives, bit for bit."""
+what a sequential run gives, bit for bit; for the FMI 2.0 and the FMI 3.0 FMUs."""
 import subprocess
 from pathlib import Path
 
 import pytest
 from fmpy import extract, read_model_description
 
-from fmi_helpers import MODELS
+from fmi_helpers import FMI_VERSIONS, MODELS
 
 ROOT = Path(__file__).resolve().parents[1]
 INPUTS = {"SupercavitatingVehicle": {"delta_f": 0.02, "delta_c": -0.01},
@@ -47,8 +47,10 @@ def _run(thread_host, fmu, unzipped, mode, steps=300, h=0.01):
     return values
 
 
+@pytest.mark.parametrize("version", FMI_VERSIONS)
 @pytest.mark.parametrize("model", list(INPUTS))
-def test_threads_give_the_sequential_results_bit_for_bit(fmus, thread_host, model, tmp_path):
+def test_threads_give_the_sequential_results_bit_for_bit(fmus_of, thread_host, model, version, tmp_path):
+    fmus = fmus_of[version]
     unzipped = tmp_path / "fmu"
     extract(str(fmus[model]), str(unzipped))
     sequential = _run(thread_host, fmus[model], unzipped, "sequential")["a"]

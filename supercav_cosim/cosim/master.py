@@ -1,4 +1,5 @@
-"""An FMI 2.0 co-simulation master on fmpy's low-level API (``fmpy.fmi2.FMU2Slave``).
+"""An FMI 2.0 and FMI 3.0 co-simulation master on fmpy's low-level API (``fmpy.fmi2.FMU2Slave``,
+``fmpy.fmi3.FMU3Slave``).
 
 The system is data (:mod:`.system`): components (instance name, FMU, parameter values) and connections
 (``instance.output -> instance.input``).  The master knows nothing about the FMUs beyond their
@@ -26,6 +27,10 @@ Recording, row k at t_k: a *sampled* component (all of its Real outputs have var
 zero-order-hold block) is read after its doStep(t_k), giving the value it holds over [t_k, t_k+1); any other
 component is read before its doStep(t_k), after its inputs are set.  At the final time sampled components
 repeat their last values.
+
+An FMI 3.0 FMU takes part like an FMI 2.0 one, through its fmi3SetFloat64, fmi3GetFloat64, fmi3GetBoolean
+and fmi3DoStep (:class:`_Instance3`); it is instantiated without event mode and without early return, so it
+steps on the same grid (which hits every fault onset and end) and gives the same values.
 """
 from __future__ import annotations
 
@@ -43,6 +48,7 @@ from typing import Sequence
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+from fmpy.fmi3 import FMU3Slave
 
 from .fmi2 import FMI2_DISCARD, FMI2_OK, FmiCallError, check_status
 from .checkpoint import Checkpoint, CheckpointError, system_key
@@ -79,13 +85,26 @@ def _extracted(fmu: Path) -> str:
 class _Instance:
     """An instantiated component with its value references and buffers resolved once."""
 
-    def __init__(self, comp: Component, messages: list):
+    def __init__(self, comp: Component, messages: list, md=None):
         if not Path(comp.fmu).is_file():
             raise CosimError(f"{comp.name}: no such FMU {comp.fmu}")
         self.name = comp.name
-        self.md = read_model_description(str(comp.fmu))
+        self.md = md if md is not None else read_model_description(str(comp.fmu))
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.dir = _extracted(Path(comp.fmu))
+        self._instantiate(comp, messages)
+        self.c = self.fmu.component
+        self.dll = self.fmu.dll
+        reals = [v for v in self.md.modelVariables if v.causality == "output" and v.type in self.REAL_TYPES]
+        self.sampled = bool(reals) and all(v.variability == "discrete" for v in reals)
+        self.parameters = comp.parameters
+
+    #: the FMI functions of the stepping loop (set and get the Reals, get the Booleans, step), in that order
+    STEP_FUNCTIONS = ("fmi2SetReal", "fmi2GetReal", "fmi2GetBoolean", "fmi2DoStep")
+    #: the modelDescription's names of a Real variable's type
+    REAL_TYPES = ("Real",)
+
+    def _instantiate(self, comp: Component, messages: list) -> None:
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=comp.name)
 
@@ -102,11 +121,31 @@ class _Instance:
             self.fmu.instantiate(callbacks=cb)
         except Exception as e:  # noqa: BLE001 - fmpy raises a bare Exception when fmi2Instantiate returns NULL
             raise CosimError(f"{comp.name}: fmi2Instantiate failed: {e}") from None
-        self.c = self.fmu.component
-        self.dll = self.fmu.dll
-        reals = [v for v in self.md.modelVariables if v.causality == "output" and v.type == "Real"]
-        self.sampled = bool(reals) and all(v.variability == "discrete" for v in reals)
-        self.parameters = comp.parameters
+
+    def enter_initialization(self, start: float, stop: float) -> None:
+        self.call("fmi2SetupExperiment", 0, 0.0, start, 1, stop)
+        self.call("fmi2EnterInitializationMode")
+
+    def exit_initialization(self) -> None:
+        self.call("fmi2ExitInitializationMode")
+
+    def release(self) -> None:
+        """Terminate (its status not checked: an FMU in an error state may refuse) and free the instance."""
+        self.dll.fmi2Terminate(self.c)
+        self.fmu.freeInstance()   # fmi2FreeInstance, then the shared library is unloaded
+
+    def state_bytes(self) -> bytes:
+        """The instance's serialized FMU state."""
+        state = self.fmu.getFMUstate()
+        data = bytes(self.fmu.serializeFMUstate(state))
+        self.fmu.freeFMUstate(state)
+        return data
+
+    def restore_state(self, data: bytes) -> None:
+        """Take the serialized FMU state ``data``; fmpy raises on a status worse than a warning."""
+        state = self.fmu.deSerializeFMUstate(data)
+        self.fmu.setFMUstate(state)
+        self.fmu.freeFMUstate(state)
 
     def call(self, function: str, *args) -> int:
         """Call the FMI function ``function`` of this instance; its status is checked."""
@@ -125,17 +164,20 @@ class _Instance:
             v = self.vars.get(name)
             if v is None or v.causality not in ("parameter", "input"):
                 raise CosimError(f"{self.name} has no parameter named {name!r}")
-            vr = (ctypes.c_uint * 1)(v.valueReference)
-            if v.type == "Real":
-                function, buf = "fmi2SetReal", (ctypes.c_double * 1)(float(value))
-            elif v.type in ("Integer", "Enumeration"):
-                function, buf = "fmi2SetInteger", (ctypes.c_int * 1)(int(value))
-            elif v.type == "Boolean":
-                function, buf = "fmi2SetBoolean", (ctypes.c_int * 1)(bool(value))
-            else:
-                function, buf = "fmi2SetString", (ctypes.c_char_p * 1)(str(value).encode())
-            status = getattr(self.dll, function)(self.c, vr, 1, buf)
+            function, ctype, convert = self.SETTERS.get(v.type, self.SETTERS["String"])
+            vr, buf = (ctypes.c_uint * 1)(v.valueReference), (ctype * 1)(convert(value))
+            status = getattr(self.dll, function)(self.c, vr, 1, buf, *self._value_count(1))
             check_status(status, self.name, function, f" of {name} = {value!r}")
+
+    #: the setter of a parameter by its type: (FMI function, ctypes type, conversion)
+    SETTERS = {"Real": ("fmi2SetReal", ctypes.c_double, float), "Integer": ("fmi2SetInteger", ctypes.c_int, int),
+               "Enumeration": ("fmi2SetInteger", ctypes.c_int, int), "Boolean": ("fmi2SetBoolean", ctypes.c_int, bool),
+               "String": ("fmi2SetString", ctypes.c_char_p, lambda v: str(v).encode())}
+
+    @staticmethod
+    def _value_count(n: int) -> tuple:
+        """The arguments after the values of a get or set: none in FMI 2.0 (FMI 3.0: nValues)."""
+        return ()
 
     def prepare_io(self, inputs: list[str], outputs: list[str], booleans: list[str]) -> None:
         """Resolve value references and allocate ctypes buffers for the vectorised calls."""
@@ -168,8 +210,7 @@ class _Instance:
         # without ctypes' argument conversion (half the cost of a call): every argument is passed as a ctypes
         # object of exactly the C type, and the status is checked here
         self._set, self._get, self._get_bool, self._step = (
-            _raw_function(getattr(f.dll, name)) for name in ("fmi2SetReal", "fmi2GetReal", "fmi2GetBoolean",
-                                                               "fmi2DoStep"))
+            _raw_function(getattr(f.dll, name)) for name in self.STEP_FUNCTIONS)
         self.c_arg = ctypes.c_void_p(self.c)
         self.n_in_arg, self.n_out_arg, self.n_bool_arg, self.n_ff_arg = (
             ctypes.c_size_t(n) for n in (self.n_in, self.n_out, self.n_bool, self.n_ff))
@@ -224,6 +265,108 @@ class _Instance:
 
 
 _FMI2_TRUE = ctypes.c_int(1)
+
+
+class _Instance3(_Instance):
+    """An FMI 3.0 co-simulation component: the calls of :class:`_Instance` through FMI 3.0's functions.  Its
+    Booleans are read into a buffer of C bools and copied into the same int buffers as FMI 2.0's."""
+
+    STEP_FUNCTIONS = ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3GetBoolean", "fmi3DoStep")
+    REAL_TYPES = ("Float64", "Float32")
+    SETTERS = {"Float64": ("fmi3SetFloat64", ctypes.c_double, float),
+               "Int32": ("fmi3SetInt32", ctypes.c_int32, int), "Boolean": ("fmi3SetBoolean", ctypes.c_bool, bool),
+               "String": ("fmi3SetString", ctypes.c_char_p, lambda v: str(v).encode())}
+
+    @staticmethod
+    def _value_count(n: int) -> tuple:
+        return (ctypes.c_size_t(n),)
+
+    def _instantiate(self, comp: Component, messages: list) -> None:
+        self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=comp.name)
+
+        def log(env, status, category, message):
+            if status >= FMI2_DISCARD:   # fmi3Discard: the same codes
+                messages.append(f"{comp.name}: {message.decode()}")
+
+        try:
+            self.fmu.instantiate(visible=False, loggingOn=False, eventModeUsed=False, earlyReturnAllowed=False,
+                                 logMessage=log)
+        except Exception as e:  # noqa: BLE001 - fmpy raises a bare Exception when the instantiation returns NULL
+            raise CosimError(f"{comp.name}: fmi3InstantiateCoSimulation failed: {e}") from None
+
+    def enter_initialization(self, start: float, stop: float) -> None:
+        self.call("fmi3EnterInitializationMode", False, 0.0, start, True, stop)
+
+    def exit_initialization(self) -> None:
+        self.call("fmi3ExitInitializationMode")
+
+    def release(self) -> None:
+        self.dll.fmi3Terminate(self.c)
+        self.fmu.freeInstance()
+
+    def state_bytes(self) -> bytes:
+        state = self.fmu.getFMUState()
+        data = bytes(self.fmu.serializeFMUState(state))
+        self.fmu.freeFMUState(state)
+        return data
+
+    def restore_state(self, data: bytes) -> None:
+        state = self.fmu.deserializeFMUState(data)
+        self.fmu.setFMUState(state)
+        self.fmu.freeFMUState(state)
+
+    def prepare_io(self, inputs: list[str], outputs: list[str], booleans: list[str]) -> None:
+        super().prepare_io(inputs, outputs, booleans)
+        self.bool_bytes = (ctypes.c_bool * max(1, self.n_bool))()
+        self.step_flags = (ctypes.c_bool * 3)()   # eventHandlingNeeded, terminateSimulation, earlyReturn
+        self.last_time = ctypes.c_double()
+
+    def set_inputs(self) -> None:
+        if self.n_in:
+            status = self._set(self.c_arg, self.in_vr, self.n_in_arg, self.in_val, self.n_in_arg)
+            if status != FMI2_OK:
+                check_status(status, self.name, "fmi3SetFloat64")
+
+    def read_outputs(self) -> None:
+        if self.n_out:
+            status = self._get(self.c_arg, self.out_vr, self.n_out_arg, self.out_val, self.n_out_arg)
+            if status != FMI2_OK:
+                check_status(status, self.name, "fmi3GetFloat64")
+        if self.n_bool:
+            status = self._get_bool(self.c_arg, self.bool_vr, self.n_bool_arg, self.bool_bytes, self.n_bool_arg)
+            if status != FMI2_OK:
+                check_status(status, self.name, "fmi3GetBoolean")
+            for j in range(self.n_bool):
+                self.bool_val[j] = self.bool_bytes[j]
+
+    def keep_for_record(self) -> None:
+        self.record_latest()
+        if self.n_ff:
+            status = self._get(self.c_arg, self.ff_vr, self.n_ff_arg, self.ff_val, self.n_ff_arg)
+            if status != FMI2_OK:
+                check_status(status, self.name, "fmi3GetFloat64")
+            rec, val = self.rec_val, self.ff_val
+            for j, i in enumerate(self.ff_pos):
+                rec[i] = val[j]
+
+    def do_step(self, t: ctypes.c_double, h: ctypes.c_double) -> None:
+        flags = self.step_flags
+        status = self._step(self.c_arg, t, h, _FMI3_TRUE, ctypes.byref(flags, 0), ctypes.byref(flags, 1),
+                            ctypes.byref(flags, 2), ctypes.byref(self.last_time))
+        if status != FMI2_OK:
+            check_status(status, self.name, "fmi3DoStep", f"({t.value:.17g}, {h.value:.17g})")
+
+
+_FMI3_TRUE = ctypes.c_bool(True)
+
+
+def _instance(comp: Component, messages: list) -> _Instance:
+    """The instance of ``comp``, of the class for its FMU's FMI version."""
+    if not Path(comp.fmu).is_file():
+        raise CosimError(f"{comp.name}: no such FMU {comp.fmu}")
+    md = read_model_description(str(comp.fmu))
+    return (_Instance3 if md.fmiVersion.startswith("3") else _Instance)(comp, messages, md)
 
 
 def _raw_function(function):
@@ -298,7 +441,7 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
     insts: dict[str, _Instance] = {}
     try:
         for comp in system.components:
-            insts[comp.name] = _Instance(comp, messages)
+            insts[comp.name] = _instance(comp, messages)
         for c in system.connections:
             for side, causality, var in ((c.source, "output", c.output), (c.target, "input", c.input)):
                 if side not in insts:
@@ -325,8 +468,7 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
     finally:
         for inst in insts.values():
             # an FMU in an error state may refuse to terminate (its status is not checked); it is freed anyway
-            inst.dll.fmi2Terminate(inst.c)
-            inst.fmu.freeInstance()   # fmi2FreeInstance, then the shared library is unloaded
+            inst.release()
 
 
 def _run(insts: dict[str, _Instance], system: System, grid: list[float], coupling: str, record: list[str],
@@ -376,8 +518,7 @@ def _initialise(order: list[_Instance], grid: list[float]) -> None:
     """Set up, initialise with the parameters, and exchange values so that every input sees its source's
     initial output (one pass per component: along any acyclic chain)."""
     for inst in order:
-        inst.call("fmi2SetupExperiment", 0, 0.0, grid[0], 1, grid[-1])
-        inst.call("fmi2EnterInitializationMode")
+        inst.enter_initialization(grid[0], grid[-1])
         inst.apply_parameters()
     for _ in range(len(order)):
         for inst in order:
@@ -386,7 +527,7 @@ def _initialise(order: list[_Instance], grid: list[float]) -> None:
             inst.pull()
             inst.set_inputs()
     for inst in order:
-        inst.call("fmi2ExitInitializationMode")
+        inst.exit_initialization()
         inst.read_outputs()
 
 
@@ -451,7 +592,7 @@ def _failed_step(e: FmiCallError, t: float, rows) -> CosimError:
     """What a call that failed in the step from t raises, in either loop: for fmi2DoStep, StepFailed with the
     rows up to t (``rows()``; values a component had not given for t yet are its previous ones), a result for
     the caller to judge; for any other call, CosimError."""
-    if e.function != "fmi2DoStep":
+    if e.function not in ("fmi2DoStep", "fmi3DoStep"):
         return CosimError(f"step at t = {t:g} failed: {e}")
     return StepFailed(f"step at t = {t:g} failed: {e}", rows(), t, e.instance, [])
 
@@ -491,7 +632,7 @@ def _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, s
             failure = stepper.failure
             inst, function = order[failure.component], stepper.failed_function()
             t, h = grid[k], grid[k + 1] - grid[k]
-            detail = f"({t:.17g}, {h:.17g})" if function == "fmi2DoStep" else ""
+            detail = f"({t:.17g}, {h:.17g})" if function in ("fmi2DoStep", "fmi3DoStep") else ""
             try:
                 check_status(failure.status, inst.name, function, detail)
             except FmiCallError as e:
@@ -544,9 +685,7 @@ class _Checkpoints:
             if out.shape != (inst.n_out,) or flags.shape != (inst.n_bool,):
                 raise CheckpointError(f"its buffers of {inst.name} have another size")
             try:
-                state = inst.fmu.deSerializeFMUstate(r.states[inst.name])
-                inst.fmu.setFMUstate(state)
-                inst.fmu.freeFMUstate(state)
+                inst.restore_state(r.states[inst.name])
             except Exception as e:  # noqa: BLE001 - fmpy raises a bare Exception on a status worse than a warning
                 raise CheckpointError(f"{inst.name} refused its state: {e}") from None
             ctypes.memmove(inst.out_val, out.ctypes.data, 8 * inst.n_out)
@@ -557,9 +696,7 @@ class _Checkpoints:
     def take(self, k: int, stepper) -> None:
         states = {}
         for inst in self.order:
-            state = inst.fmu.getFMUstate()
-            states[inst.name] = bytes(inst.fmu.serializeFMUstate(state))
-            inst.fmu.freeFMUstate(state)
+            states[inst.name] = inst.state_bytes()
         self.deliver(Checkpoint(
             self.key, self.guids, k, self.grid[k], stepper.rows[:k].copy(),
             {i.name: np.ctypeslib.as_array(i.out_val)[:i.n_out].copy() for i in self.order},

@@ -41,6 +41,10 @@ def _q(ns: str, tag: str) -> str:
     return f"{{{ns}}}{tag}"
 
 
+#: the SSP 1.0 type of an FMI variable type that is not one of SSP's (FMI 3.0's, an enumeration)
+SSP_TYPES = {"Enumeration": "Integer", "Float64": "Real", "Int32": "Integer"}
+
+
 def _value_text(kind: str, value: Any) -> str:
     if kind == "Real":
         return repr(float(value))
@@ -58,7 +62,7 @@ def non_default_parameters(fmu: Path, values: dict[str, Any]) -> list[tuple[str,
         v = by_name.get(name)
         if v is None or v.causality != "parameter":
             raise ValueError(f"{fmu.name} has no parameter {name!r}")
-        kind = "Integer" if v.type == "Enumeration" else v.type
+        kind = SSP_TYPES.get(v.type, v.type)
         start = v.start
         if kind == "Real":
             same = start is not None and float(start) == float(value)
@@ -80,7 +84,7 @@ def _connectors(parent, fmu: Path) -> None:
         if v.causality not in ("input", "output"):
             continue
         c = etree.SubElement(connectors, _q(SSD, "Connector"), name=v.name, kind=v.causality)
-        kind = "Integer" if v.type == "Enumeration" else v.type
+        kind = SSP_TYPES.get(v.type, v.type)
         t = etree.SubElement(c, _q(SSC, kind))
         if kind == "Real" and v.unit:
             t.set("unit", v.unit)

@@ -27,8 +27,6 @@ from .system import CosimError
 
 SOURCE = Path(__file__).with_name("native") / "stepper.c"
 CFLAGS = ("-shared", "-fPIC", "-O2", "-Wall", "-Werror")
-#: the function codes of stepper.c's failures
-STEPPER_FUNCTIONS = ("fmi2SetReal", "fmi2GetReal", "fmi2GetBoolean", "fmi2DoStep")
 
 _LIBRARY: list[ctypes.CDLL] = []
 
@@ -129,7 +127,8 @@ class _Component(ctypes.Structure):
                 ("bool_vr", _uint_p), ("bool_val", _int_p), ("ff_vr", _uint_p), ("ff_val", _double_p),
                 ("ff_pos", _size_p), ("rec_val", _double_p), ("rec_bool", _int_p),
                 ("n_sources", ctypes.c_size_t), ("source", ctypes.POINTER(_double_p)), ("target", _size_p),
-                ("timed", ctypes.c_int), ("seconds", ctypes.c_double * 4)]
+                ("timed", ctypes.c_int), ("seconds", ctypes.c_double * 4), ("fmi3", ctypes.c_int),
+                ("bool_bytes", ctypes.POINTER(ctypes.c_bool))]
 
 
 class _Failure(ctypes.Structure):
@@ -157,14 +156,17 @@ class CStepper:
         self.grid = np.ascontiguousarray(grid, dtype=np.float64)
         self.components = (_Component * self.n)()
         self.offsets, width = [], 0
+        self.function_names = [inst.STEP_FUNCTIONS for inst in order]
         self._keep = []   # the arrays the structures point into
         for c, inst, links in zip(self.components, order, sources):
             self.offsets.append(width)
             width += inst.n_out + inst.n_bool
             dll = inst.dll
             c.instance = inst.c
-            c.set_real, c.get_real, c.get_boolean, c.do_step = (
-                _address(getattr(dll, f)) for f in ("fmi2SetReal", "fmi2GetReal", "fmi2GetBoolean", "fmi2DoStep"))
+            c.set_real, c.get_real, c.get_boolean, c.do_step = (_address(getattr(dll, f)) for f in inst.STEP_FUNCTIONS)
+            c.fmi3 = int(inst.STEP_FUNCTIONS[0].startswith("fmi3"))
+            if c.fmi3:
+                c.bool_bytes = ctypes.cast(inst.bool_bytes, ctypes.POINTER(ctypes.c_bool))
             c.sampled, c.timed = int(inst.sampled), int(timed)
             c.n_in, c.n_out, c.n_bool, c.n_ff = inst.n_in, inst.n_out, inst.n_bool, inst.n_ff
             for name in ("in_vr", "in_val", "out_vr", "out_val", "bool_vr", "bool_val", "rec_val", "rec_bool"):
@@ -196,7 +198,8 @@ class CStepper:
 
     def call_seconds(self) -> dict[tuple[int, str], float]:
         """With ``timed``: wall seconds spent in each component's (by position) FMI functions so far."""
-        return {(i, f): c.seconds[j] for i, c in enumerate(self.components) for j, f in enumerate(STEPPER_FUNCTIONS)}
+        return {(i, f): c.seconds[j] for i, c in enumerate(self.components)
+                for j, f in enumerate(self.function_names[i])}
 
     def failed_function(self) -> str:
-        return STEPPER_FUNCTIONS[self.failure.function]
+        return self.function_names[self.failure.component][self.failure.function]

@@ -34,15 +34,24 @@ from .. import __version__
 from . import runtime as runtimes
 from .errors import BuildError
 from .model_description import complete_model_description
+from .model_description3 import model_description3
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 MODEL_DIR = PACKAGE_DIR / "model"
-SHIM_SOURCE = Path(__file__).resolve().parent / "native" / "fmu_shim.c"
+NATIVE_DIR = Path(__file__).resolve().parent / "native"
+#: the FMU runtime and FMI 2.0 function table; the FMI 3.0 function table, linked with it in an FMI 3.0 FMU
+SHIM_SOURCE, FMI3_SOURCE = NATIVE_DIR / "fmu_shim.c", NATIVE_DIR / "fmi3_functions.c"
+#: the FMI versions an FMU can be built for, and each one's platform folder for Linux x86-64
+FMI_VERSIONS = (2, 3)
+PLATFORM_FOLDERS = {2: "linux64", 3: "x86_64-linux"}
+#: what an FMI 3.0 binary exports: the FMI 3.0 functions and the runtime's Python module (fmi/slave.py)
+FMI3_EXPORTS = "{ global: fmi3*; PyInit__supercav_shim; local: *; };\n"
 #: what runs inside an FMU besides model/: the package markers and the slave base
 RUNTIME_FILES = ["__init__.py", "fmi/__init__.py", "fmi/slave.py"]
 #: the build's own code: a change to it changes what an FMU contains
 BUILD_FILES = [Path(__file__).resolve(), Path(__file__).resolve().parent / "model_description.py",
-               Path(__file__).resolve().parent / "runtime.py", SHIM_SOURCE]
+               Path(__file__).resolve().parent / "runtime.py", Path(__file__).resolve().parent / "model_description3.py",
+               SHIM_SOURCE, FMI3_SOURCE, NATIVE_DIR / "shim.h"]
 #: pythonfmu finds the slave class by this literal pattern in the slave module's source
 SLAVE_CLASS = re.compile(r"^class (\w+)\(\s*Fmi2Slave\s*\)\s*:", re.MULTILINE)
 #: an import line of the project's package, renamed to the vendored package
@@ -90,10 +99,12 @@ def vendored_package(model: str, digest: str) -> str:
     return f"_supercav_{model}_{digest}"
 
 
-def fmu_guid(model: str, digest: str) -> str:
-    """The GUID of the FMU ``model`` built from the sources whose hash is ``digest``: the same sources give the
-    same GUID (a rebuild is the same FMU), any change gives another."""
-    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"supercav-cosim:{model}:{digest}"))
+def fmu_guid(model: str, digest: str, fmi_version: int = 2) -> str:
+    """The GUID (FMI 3.0: instantiation token) of the FMU ``model`` built from the sources whose hash is
+    ``digest``: the same sources give the same GUID (a rebuild is the same FMU), any change gives another, and
+    the FMI 3.0 FMU is another FMU than the FMI 2.0 one."""
+    suffix = "" if fmi_version == 2 else f":fmi{fmi_version}"
+    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"supercav-cosim:{model}:{digest}{suffix}"))
 
 
 def slave_model(slave: Path) -> str:
@@ -104,12 +115,15 @@ def slave_model(slave: Path) -> str:
     return found.group(1)
 
 
-def fmu_is_current(path: Path, model: str, digest: str) -> bool:
-    """True when ``path`` is an FMU of ``model`` built from the sources whose hash is ``digest``."""
+def fmu_is_current(path: Path, model: str, digest: str, fmi_version: int = 2) -> bool:
+    """True when ``path`` is an FMU of ``model`` for ``fmi_version`` built from the sources whose hash is
+    ``digest``."""
     marker = f"resources/{vendored_package(model, digest)}/"
+    binary = f"binaries/{PLATFORM_FOLDERS[fmi_version]}/{model}.so"
     try:
         with zipfile.ZipFile(path) as z:
-            return any(n.startswith(marker) for n in z.namelist())
+            names = z.namelist()
+            return binary in names and any(n.startswith(marker) for n in names)
     except (FileNotFoundError, zipfile.BadZipFile):
         return False
 
@@ -122,30 +136,40 @@ def _fmi_headers() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def compile_shim(dest: Path, real_library: str) -> None:
-    """Compile the loader shim against this interpreter's headers (gcc); raises :class:`BuildError`."""
+def compile_shim(dest: Path, real_library: str, fmi_version: int = 2) -> None:
+    """Compile the loader shim against this interpreter's headers (gcc), with the FMI 3.0 function table for
+    ``fmi_version`` 3 (exporting only that: :data:`FMI3_EXPORTS`); raises :class:`BuildError`."""
     include = sysconfig.get_paths()["include"]
+    sources, link = [str(SHIM_SOURCE)], []
+    if fmi_version == 3:
+        exports = dest.with_suffix(".exports")
+        exports.write_text(FMI3_EXPORTS, encoding="ascii")
+        sources.append(str(FMI3_SOURCE))
+        link = [f"-Wl,--version-script={exports}"]
     cmd = [_shim_cc(), "-shared", "-fPIC", "-O2", "-Wall", "-Werror", "-Wno-format-truncation", f'-DSHIM_REAL_LIBRARY="{real_library}"',
-           *_shim_cflags(), f"-I{_fmi_headers()}", f"-I{include}", str(SHIM_SOURCE), "-o", str(dest), "-ldl",
+           *_shim_cflags(), f"-I{_fmi_headers()}", f"-I{include}", *sources, "-o", str(dest), *link, "-ldl",
            "-lpthread"]
     try:
         subprocess.run(cmd, check=True, capture_output=True, text=True)
     except FileNotFoundError:
         raise BuildError(f"{_shim_cc()} not found: it is needed to compile the FMUs' native loader") from None
     except subprocess.CalledProcessError as e:
-        raise BuildError(f"compiling {SHIM_SOURCE} failed: {' '.join(e.stderr.split())}") from None
+        raise BuildError(f"compiling {' and '.join(sources)} failed: {' '.join(e.stderr.split())}") from None
 
 
 def variable_table(model_description: bytes, block: type) -> str:
     """resources/variables.tsv, the native shim's table of the FMU's variables: per value reference, in order,
     its type, causality, whether it is an output with direct feedthrough, and the checks of its values
-    (``min_exclusive``, ``allow_inf``, min, max; ``-`` for no bound), from the block's declarations."""
+    (``min_exclusive``, ``allow_inf``, min, max; ``-`` for no bound), and for the onset or end of a fault window
+    (``X.onset``, ``X.end`` beside a Boolean ``X.enabled``) the value reference of its ``enabled`` flag, else
+    -1 (the FMI 3.0 FMUs' events), from the block's declarations."""
     from xml.etree import ElementTree as ET
 
     specs = {s.name: s for s in block.PARAMETERS + block.INPUTS + block.OUTPUTS}
-    rows = ["# supercav-cosim variable table 1: vr type causality feedthrough min_exclusive allow_inf min max name",
+    rows = ["# supercav-cosim variable table 2: vr type causality feedthrough min_exclusive allow_inf min max event name",
             f"sampled {int(block.SAMPLED)}"]
     variables = sorted(ET.fromstring(model_description).iter("ScalarVariable"), key=lambda v: int(v.get("valueReference")))
+    vrs = {sv.get("name"): int(sv.get("valueReference")) for sv in variables}
     for expected, sv in enumerate(variables):
         vr, name = int(sv.get("valueReference")), sv.get("name")
         if vr != expected or not re.fullmatch(r"[\w.\[\]]{1,127}", name):
@@ -154,8 +178,37 @@ def variable_table(model_description: bytes, block: type) -> str:
         bound = lambda x: "-" if x is None else repr(float(x))  # noqa: E731
         rows.append("\t".join([str(vr), sv[0].tag[0], sv.get("causality"), str(int(name in block.FEEDTHROUGH)),
                                 str(int(getattr(spec, "min_exclusive", False))), str(int(getattr(spec, "allow_inf", False))),
-                                bound(spec.min), bound(spec.max), name]))
+                                bound(spec.min), bound(spec.max), str(_window_flag(name, specs, vrs)), name]))
     return "\n".join(rows) + "\n"
+
+
+def _window_flag(name: str, specs: dict, vrs: dict[str, int]) -> int:
+    """The value reference of the ``enabled`` flag of the fault window whose onset or end ``name`` is, or -1."""
+    stem, _, last = name.rpartition(".")
+    flag = specs.get(f"{stem}.enabled")
+    if last not in ("onset", "end") or flag is None or flag.kind is not bool or name not in specs:
+        return -1
+    return vrs[flag.name]
+
+
+def has_fault_windows(block: type) -> bool:
+    """True when ``block`` declares a fault window (its FMI 3.0 FMU has event mode: fmi3_functions.c)."""
+    specs = {s.name: s for s in block.PARAMETERS}
+    return any(_window_flag(name, specs, {n: 0 for n in specs}) >= 0 for name in specs)
+
+
+def _fmi3_description(fmi2_description: bytes, block: type, model: str, guid: str, runtime: str) -> bytes:
+    """The FMI 3.0 modelDescription.xml of the FMU whose FMI 2.0 one is ``fmi2_description``: its attributes,
+    log categories and default experiment, the block's declarations (:func:`.model_description3`)."""
+    from xml.etree import ElementTree as ET
+
+    from .slave import AUTHOR, LICENSE, LOG_CATEGORIES, VERSION
+    root = ET.fromstring(fmi2_description)
+    ex = root.find("DefaultExperiment")
+    experiment = tuple(float(ex.get(k)) for k in ("startTime", "stopTime", "stepSize"))
+    return model_description3(block, model, guid, root.get("description", ""), root.get("generationTool"),
+                              VERSION, AUTHOR, LICENSE, LOG_CATEGORIES, experiment,
+                              has_event_mode=has_fault_windows(block), needs_execution_tool=runtime == "system")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -171,7 +224,8 @@ def _import_module(path: Path, name: str):
 _BUNDLES: dict[frozenset, dict[str, bytes]] = {}
 
 
-def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, runtime: str = "bundled") -> Path:
+def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, runtime: str = "bundled",
+              fmi_version: int = 2) -> Path:
     """Build one FMU from a slave module written like those in ``fmu_src/``.
 
     Parameters
@@ -186,6 +240,10 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, run
         The source hash to build under (:func:`source_hash`); by default that of this slave alone.
     runtime : {"bundled", "system"}
         Carry this interpreter's runtime in the FMU (:mod:`.runtime`), or record where it is on this machine.
+    fmi_version : {2, 3}
+        An FMI 2.0 co-simulation FMU (``binaries/linux64``), or an FMI 3.0 one (``binaries/x86_64-linux``, its
+        modelDescription.xml from :mod:`.model_description3`, the native FMI 3.0 table of
+        ``native/fmi3_functions.c``), of the same block, declarations and value references.
 
     Returns
     -------
@@ -202,6 +260,8 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, run
 
     if runtime not in runtimes.RUNTIMES:
         raise BuildError(f"runtime {runtime!r}: expected one of {runtimes.RUNTIMES}")
+    if fmi_version not in FMI_VERSIONS:
+        raise BuildError(f"FMI version {fmi_version!r}: expected one of {FMI_VERSIONS}")
     slave = Path(slave).resolve()
     model = slave_model(slave)
     digest = digest or source_hash([slave], runtime)
@@ -218,7 +278,7 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, run
             (pkg / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, pkg / rel)
         shim = tmp / "shim.so"
-        compile_shim(shim, f"{model}-pythonfmu.so")
+        compile_shim(shim, f"{model}-pythonfmu.so", fmi_version)
         script = pkg.parent / f"{module}.py"
         script.write_text(PROJECT_IMPORT.sub(rf"\g<1>{package}", slave.read_text(encoding="utf-8")), encoding="utf-8")
         try:
@@ -245,7 +305,7 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, run
         tool = f"supercav-cosim {__version__} (PythonFMU 0.7.0)"
         try:
             _write_fmu(raw, partial, model, block, tool, runtime, runtime_files, shim, export_lib,
-                       fmu_guid(model, digest))
+                       fmu_guid(model, digest, fmi_version), fmi_version)
         except BaseException:
             partial.unlink(missing_ok=True)
             raise
@@ -254,8 +314,10 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, run
 
 
 def _write_fmu(raw: Path, partial: Path, model: str, block: type, tool: str, runtime: str,
-               runtime_files: dict[str, bytes], shim: Path, export_lib: Path, guid: str) -> None:
-    """pythonfmu's FMU ``raw`` completed: modelDescription, the shim's table, binaries, the runtime."""
+               runtime_files: dict[str, bytes], shim: Path, export_lib: Path, guid: str, fmi_version: int) -> None:
+    """pythonfmu's FMU ``raw`` completed: modelDescription (FMI 2.0, or FMI 3.0 in its place), the shim's
+    table, binaries, the runtime."""
+    platform = PLATFORM_FOLDERS[fmi_version]
     with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
             name = item.filename
@@ -265,9 +327,12 @@ def _write_fmu(raw: Path, partial: Path, model: str, block: type, tool: str, run
             if name == "modelDescription.xml":
                 data = complete_model_description(data, block, tool, needs_execution_tool=runtime == "system",
                                                   guid=guid)
-                zout.writestr("resources/variables.tsv", variable_table(data, block))
+                table = variable_table(data, block)
+                zout.writestr("resources/variables.tsv", table)
+                if fmi_version == 3:
+                    data = _fmi3_description(data, block, model, guid, runtime)
             zout.writestr(name, data)
-        zout.write(shim, f"binaries/linux64/{model}.so")
-        zout.write(export_lib, f"binaries/linux64/{model}-pythonfmu.so")
+        zout.write(shim, f"binaries/{platform}/{model}.so")
+        zout.write(export_lib, f"binaries/{platform}/{model}-pythonfmu.so")
         for arc, content in runtime_files.items():
             zout.writestr(arc, content)

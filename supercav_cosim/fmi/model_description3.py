@@ -4,8 +4,8 @@ The same declarations as the FMI 2.0 FMUs' (:mod:`.model_description`): names, d
 SI base units and deg display units, bounds, start values, causality and variability, and the outputs'
 dependencies.  The value references are the FMI 2.0 ones (the parameters, then the inputs, then the outputs,
 from 0: the shim's value buffer is indexed by them), unique across all variables as FMI 3.0 requires; the one
-``independent`` variable, ``time``, follows them.  Not yet used by a build: the FMI 3.0 native layer that
-would run these FMUs does not exist yet (docs/FMUS.md).
+``independent`` variable, ``time``, follows them.  ``build --fmi 3`` writes it into the FMI 3.0 FMUs
+(:mod:`.build`), whose native layer is ``native/fmi3_functions.c``.
 """
 from __future__ import annotations
 
@@ -74,7 +74,8 @@ def model_description3(block: type[Block], model_identifier: str, instantiation_
     default_experiment : (start, stop, step)
         The DefaultExperiment, s.
     has_event_mode : bool
-        The CoSimulation element's ``hasEventMode`` (the actuator and sensor blocks' events, issue 22).
+        The CoSimulation element's ``hasEventMode`` and ``mightReturnEarlyFromDoStep``: the block has fault
+        events (the actuator and sensor blocks: :func:`.build.has_fault_windows`).
     needs_execution_tool : bool
         True when the FMU runs on an interpreter the target must have.
     """
@@ -87,7 +88,9 @@ def model_description3(block: type[Block], model_identifier: str, instantiation_
         "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
         "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false",
         "providesAdjointDerivatives": "false", "canHandleVariableCommunicationStepSize": "true",
-        "hasEventMode": str(has_event_mode).lower(), "providesIntermediateUpdate": "false"})
+        "hasEventMode": str(has_event_mode).lower(), "providesIntermediateUpdate": "false",
+        # the blocks with fault events return early at them when the importer allows it (fmi3_functions.c)
+        "mightReturnEarlyFromDoStep": str(has_event_mode).lower()})
     unit_defs = ET.SubElement(root, "UnitDefinitions")
     categories = ET.SubElement(root, "LogCategories")
     for name, text in log_categories.items():

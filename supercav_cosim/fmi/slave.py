@@ -55,6 +55,8 @@ LOG_CATEGORIES = {
 #: relative tolerance on fmi2DoStep's currentCommunicationPoint against the FMU's time: a host's clock that
 #: adds h each step, or converts integer nanoseconds, differs from the FMU's t + h by a few ulps
 TIME_RELATIVE_TOLERANCE = 1e-9
+#: the platform folders of the shim: FMI 2.0's, FMI 3.0's
+PLATFORMS = ("linux64", "x86_64-linux")
 #: the instance's modes, by the code stored in the buffer's mode slot: the FMI states of the shim's state machine
 #: (fmi/native/fmu_shim.c STATE_*; keep the two in step).  "error": the model failed; only gets, FMU state,
 #: reset and free are then legal
@@ -104,7 +106,9 @@ def _shared_buffer(resources: str | None, model: str, size: int, step, refresh, 
     it answers a get of outputs that may be stale, and ``check_state(payload)`` before a serialized state is
     decoded, directly rather than through pythonfmu's export layer."""
     if resources:
-        shim = Path(resources).parent / "binaries" / "linux64" / f"{model}.so"
+        # FMI 2.0's platform folder, or FMI 3.0's (fmi/build.py)
+        binaries = [Path(resources).parent / "binaries" / platform / f"{model}.so" for platform in PLATFORMS]
+        shim = next((b for b in binaries if b.is_file()), binaries[0])
         module = _SHIM_MODULES.get(str(shim))
         if module is None and shim.is_file():
             import importlib.machinery
@@ -171,10 +175,11 @@ class BlockSlave(Fmi2Slave):
                 getter=lambda vr=len(self.vars), k=sig.kind: k(self._current_outputs()[vr - self._out_lo])),
                 nested=False)
         self._out_hi = n = len(self.vars)
-        self._mode_slot, self._stale_slot = n, n + 1
+        # the shim's buffer after the values: the mode, the "outputs may be stale" flag and the time
+        self._mode_slot, self._stale_slot, self._time_slot = n, n + 1, n + 2
         # outputs, then the stale flag (0), written into the buffer in one call
         self._pack_outputs = struct.Struct(f"{n - self._out_lo}d").pack_into
-        self._buf, self._shim = _shared_buffer(kwargs.get("resources"), type(self).__name__, n + 2, self.do_step,
+        self._buf, self._shim = _shared_buffer(kwargs.get("resources"), type(self).__name__, n + 3, self.do_step,
                                                self._refresh_outputs, self.check_state_bytes)
         starts = [s.default for s in block.PARAMETERS] + [s.start for s in block.INPUTS + block.OUTPUTS]
         for vr, start in enumerate(starts):
@@ -185,6 +190,15 @@ class BlockSlave(Fmi2Slave):
         self.time = 0.0
         self.mode = "instantiated"
         self._buf[self._stale_slot] = 1.0
+
+    @property
+    def time(self) -> float:
+        """The slave's time, s: kept in the shim's buffer, where the FMI 3.0 layer reads it (fmi3_functions.c)."""
+        return self._buf[self._time_slot]
+
+    @time.setter
+    def time(self, value: float) -> None:
+        self._buf[self._time_slot] = value
 
     @classmethod
     def output_variability(cls, sig: SignalSpec) -> Fmi2Variability:

@@ -1,5 +1,5 @@
 /*
- * The co-simulation master's stepping loop in C, for a system of FMI 2.0 co-simulation FMUs
+ * The co-simulation master's stepping loop in C, for a system of FMI 2.0 and FMI 3.0 co-simulation FMUs
  * (supercav_cosim/cosim/stepper.py builds it, caches it and drives it; master.py's Python loop is the
  * reference it must match byte for byte).
  *
@@ -16,6 +16,7 @@
  * its previous step, its direct-feedthrough outputs read again after the new inputs are set); a sampled one
  * with the values it holds after its step.
  */
+#include <stdbool.h>
 #include <stddef.h>
 #include <string.h>
 #include <time.h>
@@ -24,10 +25,15 @@ typedef int (*set_real_fn)(void *, const unsigned int *, size_t, const double *)
 typedef int (*get_real_fn)(void *, const unsigned int *, size_t, double *);
 typedef int (*get_boolean_fn)(void *, const unsigned int *, size_t, int *);
 typedef int (*do_step_fn)(void *, double, double, int);
+/* FMI 3.0's: a count of values after the values, C bools, and the step's four results */
+typedef int (*set_float64_fn)(void *, const unsigned int *, size_t, const double *, size_t);
+typedef int (*get_float64_fn)(void *, const unsigned int *, size_t, double *, size_t);
+typedef int (*get_boolean3_fn)(void *, const unsigned int *, size_t, bool *, size_t);
+typedef int (*do_step3_fn)(void *, double, double, bool, bool *, bool *, bool *, double *);
 
 enum { FMI2_WARNING = 1 };
 
-/* what failed; the function codes are STEPPER_FUNCTIONS in stepper.py */
+/* what failed; the function codes index each instance's STEP_FUNCTIONS (master.py) */
 enum { FN_SET_REAL = 0, FN_GET_REAL = 1, FN_GET_BOOLEAN = 2, FN_DO_STEP = 3 };
 
 typedef struct {
@@ -54,6 +60,8 @@ typedef struct {
     const size_t *target;
     int timed;                   /* nonzero: add each call's wall time to seconds[function code] */
     double seconds[4];
+    int fmi3;                    /* nonzero: the functions are FMI 3.0's (fmi3SetFloat64, ...) */
+    bool *bool_bytes;            /* FMI 3.0: the Booleans as read, copied into bool_val */
 } stepper_component;
 
 typedef struct {
@@ -83,20 +91,44 @@ static void pull(stepper_component *c) {
 }
 
 /* each returns 0, or the function code of the call that failed (its status in *status) */
+/* the calls, in either version's form */
+static int set_real(stepper_component *c, const unsigned int *vr, size_t n, const double *v) {
+    return c->fmi3 ? ((set_float64_fn)(void *)c->set_real)(c->instance, vr, n, v, n) : c->set_real(c->instance, vr, n, v);
+}
+
+static int get_real(stepper_component *c, const unsigned int *vr, size_t n, double *v) {
+    return c->fmi3 ? ((get_float64_fn)(void *)c->get_real)(c->instance, vr, n, v, n) : c->get_real(c->instance, vr, n, v);
+}
+
+static int get_boolean(stepper_component *c) {
+    if (!c->fmi3)
+        return c->get_boolean(c->instance, c->bool_vr, c->n_bool, c->bool_val);
+    int status = ((get_boolean3_fn)(void *)c->get_boolean)(c->instance, c->bool_vr, c->n_bool, c->bool_bytes,
+                                                           c->n_bool);
+    for (size_t j = 0; j < c->n_bool; j++)
+        c->bool_val[j] = c->bool_bytes[j];
+    return status;
+}
+
+static int step(stepper_component *c, double t, double h) {
+    if (!c->fmi3)
+        return c->do_step(c->instance, t, h, 1);
+    bool event_handling_needed, terminate, early_return;
+    double last_successful_time;
+    return ((do_step3_fn)(void *)c->do_step)(c->instance, t, h, true, &event_handling_needed, &terminate,
+                                             &early_return, &last_successful_time);
+}
+
 static int set_inputs(stepper_component *c, int *status) {
-    if (c->n_in && (*status = CALL(c, FN_SET_REAL, c->set_real(c->instance, c->in_vr, c->n_in, c->in_val)))
-                   > FMI2_WARNING)
+    if (c->n_in && (*status = CALL(c, FN_SET_REAL, set_real(c, c->in_vr, c->n_in, c->in_val))) > FMI2_WARNING)
         return FN_SET_REAL + 1;
     return 0;
 }
 
 static int read_outputs(stepper_component *c, int *status) {
-    if (c->n_out && (*status = CALL(c, FN_GET_REAL, c->get_real(c->instance, c->out_vr, c->n_out, c->out_val)))
-                    > FMI2_WARNING)
+    if (c->n_out && (*status = CALL(c, FN_GET_REAL, get_real(c, c->out_vr, c->n_out, c->out_val))) > FMI2_WARNING)
         return FN_GET_REAL + 1;
-    if (c->n_bool && (*status = CALL(c, FN_GET_BOOLEAN,
-                                     c->get_boolean(c->instance, c->bool_vr, c->n_bool, c->bool_val)))
-                     > FMI2_WARNING)
+    if (c->n_bool && (*status = CALL(c, FN_GET_BOOLEAN, get_boolean(c))) > FMI2_WARNING)
         return FN_GET_BOOLEAN + 1;
     return 0;
 }
@@ -105,7 +137,7 @@ static int keep_for_record(stepper_component *c, int *status) {
     memcpy(c->rec_val, c->out_val, c->n_out * sizeof(double));
     memcpy(c->rec_bool, c->bool_val, c->n_bool * sizeof(int));
     if (c->n_ff) {
-        if ((*status = CALL(c, FN_GET_REAL, c->get_real(c->instance, c->ff_vr, c->n_ff, c->ff_val))) > FMI2_WARNING)
+        if ((*status = CALL(c, FN_GET_REAL, get_real(c, c->ff_vr, c->n_ff, c->ff_val))) > FMI2_WARNING)
             return FN_GET_REAL + 1;
         for (size_t j = 0; j < c->n_ff; j++)
             c->rec_val[c->ff_pos[j]] = c->ff_val[j];
@@ -114,7 +146,7 @@ static int keep_for_record(stepper_component *c, int *status) {
 }
 
 static int do_step(stepper_component *c, double t, double h, int *status) {
-    if ((*status = CALL(c, FN_DO_STEP, c->do_step(c->instance, t, h, 1))) > FMI2_WARNING)
+    if ((*status = CALL(c, FN_DO_STEP, step(c, t, h))) > FMI2_WARNING)
         return FN_DO_STEP + 1;
     return 0;
 }

@@ -40,6 +40,7 @@
 #include <wchar.h>
 
 #include "fmi2Functions.h"
+#include "shim.h"
 
 #ifndef SHIM_REAL_LIBRARY
 #error "SHIM_REAL_LIBRARY (file name of the export library beside this one) must be defined"
@@ -77,6 +78,7 @@ typedef struct {
     int allow_inf;      /* +inf is a legal value (a parameter meaning "no limit") */
     int has_min, has_max;
     double min, max;
+    int event_of;       /* a fault window's onset or end: the value reference of its "enabled" flag; else -1 */
     char name[128];
 } Variable;
 
@@ -109,13 +111,19 @@ typedef struct {
 
 #define MODE_SLOT(s) ((int)(s)->values[n_variables])
 #define STALE_SLOT(s) ((s)->values[n_variables + 1])
+#define TIME_SLOT(s) ((s)->values[n_variables + 2])
+/* the buffer: the values, then the mode, the stale flag and the slave's time (fmi/slave.py) */
+#define BUFFER_SLOTS (n_variables + 3)
 
 /* ---- the FMI 2.0 co-simulation state machine (as the Modelica Reference-FMUs' fmi2Functions.c) ---------------
  * The states, with the codes the slave keeps in the buffer's mode slot (fmi/slave.py MODES).  "error" is the
  * state after the model itself failed (inconsistent parameters, a failed step, a vehicle outside the model's
  * envelope): only fmi2Get*, the FMU-state calls, fmi2Reset and fmi2FreeInstance are then allowed.  A call
  * refused for its arguments (a NaN input, a step at the wrong time) returns fmi2Error and leaves the state. */
-enum { STATE_INSTANTIATED, STATE_INITIALIZATION, STATE_STEP_COMPLETE, STATE_ERROR, STATE_TERMINATED, N_STATES };
+/* shim.h's values, which the FMI 3.0 function table reads */
+enum { STATE_INSTANTIATED = SHIM_INSTANTIATED, STATE_INITIALIZATION = SHIM_INITIALIZATION,
+       STATE_STEP_COMPLETE = SHIM_STEP_COMPLETE, STATE_ERROR = SHIM_ERROR, STATE_TERMINATED = SHIM_TERMINATED,
+       N_STATES };
 static const char *STATE_NAMES[N_STATES] = {"instantiated", "initialization mode", "step complete", "error",
                                             "terminated"};
 #define IN_INSTANTIATED (1 << STATE_INSTANTIATED)
@@ -226,7 +234,8 @@ static void read_config(const char *key, const char *env, char *out, size_t n)
 }
 
 /* resources/variables.tsv: "sampled 0|1", then per value reference, in order:
- * vr type causality feedthrough min_exclusive allow_inf min max name (tab-separated; "-" = no bound) */
+ * vr type causality feedthrough min_exclusive allow_inf min max event name (tab-separated; "-" = no bound;
+ * event: the value reference of the "enabled" flag of the fault window whose onset or end this is, or -1) */
 static void load_variables(void)
 {
     char path[PATH_MAX];
@@ -244,9 +253,9 @@ static void load_variables(void)
         }
         unsigned vr;
         char type, causality[16], min[64], max[64], name[128];
-        int ff, mex, inf;
-        if (sscanf(line, "%u %c %15s %d %d %d %63s %63s %127s", &vr, &type, causality, &ff, &mex, &inf, min, max,
-                   name) != 9 || vr != n_variables) {
+        int ff, mex, inf, event;
+        if (sscanf(line, "%u %c %15s %d %d %d %63s %63s %d %127s", &vr, &type, causality, &ff, &mex, &inf, min, max,
+                   &event, name) != 10 || vr != n_variables) {
             n_variables = 0; /* a malformed table: no fast paths */
             break;
         }
@@ -268,9 +277,14 @@ static void load_variables(void)
         v->has_max = strcmp(max, "-") != 0;
         v->min = v->has_min ? strtod(min, NULL) : 0.0;
         v->max = v->has_max ? strtod(max, NULL) : 0.0;
+        v->event_of = event;
         snprintf(v->name, sizeof v->name, "%s", name);
     }
     fclose(f);
+    for (size_t i = 0; i < n_variables; ++i) {
+        const int e = variables[i].event_of;
+        if (e >= 0 && ((size_t)e >= n_variables || variables[e].type != TYPE_BOOLEAN)) variables[i].event_of = -1;
+    }
 }
 
 /* pythonfmu 0.7 keeps its interpreter state in a static shared_ptr and also resets that pointer in a
@@ -464,7 +478,7 @@ static PyObject *shim_attach(PyObject *self, PyObject *args)
     if (!parse_tuple(args, "OOOO", &nbytes, &step, &refresh, &check_state)) return NULL;
     ShimComponent *s = attaching;
     Py_ssize_t n = as_ssize(nbytes);
-    if (!s || !s->values || n != (Py_ssize_t)((n_variables + 2) * sizeof(double))) return new_reference(py_none);
+    if (!s || !s->values || n != (Py_ssize_t)(BUFFER_SLOTS * sizeof(double))) return new_reference(py_none);
     if (s->py_step) decref(s->py_step);
     if (s->py_refresh) decref(s->py_refresh);
     if (s->py_check_state) decref(s->py_check_state);
@@ -753,7 +767,7 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     s->fmu_type = (int)fmuType;
     s->guid = strdup(fmuGUID ? fmuGUID : "");
     s->resource_location = strdup(fmuResourceLocation ? fmuResourceLocation : "");
-    if (n_variables) s->values = (double *)calloc(n_variables + 2, sizeof(double));
+    if (n_variables) s->values = (double *)calloc(BUFFER_SLOTS, sizeof(double));
     /* the slave always logs to the shim, which filters by category; while it is constructed it may take the
        value buffer */
     attaching = s;
@@ -1438,3 +1452,22 @@ STATUS_QUERY(fmi2GetRealStatus, fmi2Real)
 STATUS_QUERY(fmi2GetIntegerStatus, fmi2Integer)
 STATUS_QUERY(fmi2GetBooleanStatus, fmi2Boolean)
 STATUS_QUERY(fmi2GetStringStatus, fmi2String)
+
+/* ---- for the FMI 3.0 function table (shim.h) -------------------------------------------------------------- */
+int shim_state(void *c) { return c ? state_of(S(c)) : STATE_ERROR; }
+size_t shim_variable_count(void) { return n_variables; }
+double shim_time(void *c) { return FAST(c) ? TIME_SLOT(S(c)) : 0.0; }
+
+double shim_next_event(void *c, double after, double until)
+{
+    double next = INFINITY;
+    if (!FAST(c)) return next;
+    const double *values = S(c)->values;
+    for (size_t i = 0; i < n_variables; ++i) {
+        const Variable *v = &variables[i];
+        if (v->event_of < 0 || values[v->event_of] == 0.0) continue;
+        const double te = values[i];
+        if (te > after && te <= until && te < next) next = te;
+    }
+    return next;
+}

@@ -1,0 +1,425 @@
+"""The FMI 3.0 co-simulation FMUs (``build --fmi 3``: fmi/native/fmi3_functions.c over the runtime of fmu_shim.c):
+complete (every FMI 3.0 function exported, nothing else of the standard), valid for FMPy, guarded by the FMI 3.0
+state machine, the same values as the FMI 2.0 FMUs, fault events with early return, FMU states with the
+serialized-state header, and the same loop through the project's master and through Ecos.
+
+The behaviours the two versions share (no Python on the machine, threads, memory per instantiation) are tested
+over both in test_runtime.py, test_threads.py and test_hardening.py."""
+import ctypes
+import re
+import shutil
+import zipfile
+from xml.etree import ElementTree as ET
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi3 import FMU3Slave
+from fmpy.validation import validate_fmu
+
+from fmi_helpers import BLOCKS, MODELS
+from supercav_cosim.build import write_system_files
+from supercav_cosim.fmi.build import has_fault_windows
+from supercav_cosim.run import run_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
+FMI3_OK, FMI3_WARNING, FMI3_DISCARD, FMI3_ERROR, FMI3_FATAL = range(5)
+#: every function of the FMI 3.0 standard: the function types of its header
+STANDARD = sorted(set(re.findall(r"\b(fmi3\w+)TYPE\b",
+                                 (Path(fmpy.__file__).parent / "c-code" / "fmi3FunctionTypes.h").read_text())))
+
+
+class Instance3:
+    """One instance of an FMI 3.0 FMU through FMPy's FMU3Slave; ``log`` collects (status, category, message)."""
+
+    def __init__(self, path, name="instance", event_mode=False, early_return=False, unzip_dir=None):
+        self.md = read_model_description(str(path))
+        self.own_dir = unzip_dir is None
+        self.dir = unzip_dir or extract(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.log: list[tuple[int, str, str]] = []
+        self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+
+        def record(env, status, category, message):
+            self.log.append((status, category.decode(), message.decode()))
+
+        self.fmu.instantiate(eventModeUsed=event_mode, earlyReturnAllowed=early_return, logMessage=record)
+        self.c = self.fmu.component
+
+    def raw(self, function, *args):
+        """The FMU's own function, its status returned (fmpy's wrappers raise)."""
+        return getattr(self.fmu.dll, function)(self.c, *args)
+
+    def errors(self):
+        return [m for s, _, m in self.log if s >= FMI3_ERROR]
+
+    def set(self, **values):
+        for name, v in values.items():
+            vr = [self.vr[name.replace("__", ".")]]
+            if isinstance(v, bool):
+                self.fmu.setBoolean(vr, [v])
+            elif isinstance(v, int):
+                self.fmu.setInt32(vr, [v])
+            else:
+                self.fmu.setFloat64(vr, [float(v)])
+
+    def initialize(self, **params):
+        self.fmu.enterInitializationMode(startTime=0.0)
+        self.set(**params)
+        self.fmu.exitInitializationMode()
+
+    def get_status(self, name):
+        """(status, value) of the Float64 ``name``."""
+        v = (ctypes.c_double * 1)()
+        return self.raw("fmi3GetFloat64", (ctypes.c_uint * 1)(self.vr[name]), ctypes.c_size_t(1), v,
+                        ctypes.c_size_t(1)), v[0]
+
+    def step(self, t, h):
+        """fmi3DoStep: (status, eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime)."""
+        flags, last = [ctypes.c_bool() for _ in range(3)], ctypes.c_double()
+        status = self.raw("fmi3DoStep", ctypes.c_double(t), ctypes.c_double(h), ctypes.c_bool(True),
+                          *map(ctypes.byref, flags), ctypes.byref(last))
+        return (status, *(f.value for f in flags), last.value)
+
+    def free(self):
+        self.fmu.freeInstance()
+        if self.own_dir:
+            shutil.rmtree(self.dir, ignore_errors=True)
+
+
+# ---- the build ------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("model", MODELS)
+def test_every_fmi3_function_is_exported_and_no_fmi2_one(fmus3, model, tmp_path):
+    assert len(STANDARD) == 75   # fmi3FunctionTypes.h of FMI 3.0
+    d = extract(str(fmus3[model]), str(tmp_path / "fmu"))
+    with zipfile.ZipFile(fmus3[model]) as z:
+        binaries = sorted(n for n in z.namelist() if n.startswith("binaries/"))
+    assert binaries == [f"binaries/x86_64-linux/{model}-pythonfmu.so", f"binaries/x86_64-linux/{model}.so"]
+    lib = ctypes.CDLL(str(Path(d) / "binaries" / "x86_64-linux" / f"{model}.so"))
+    missing = [name for name in STANDARD if not hasattr(lib, name)]
+    assert missing == []
+    assert not any(hasattr(lib, name) for name in ("fmi2Instantiate", "fmi2DoStep", "fmi2GetReal"))
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_the_description_is_valid_and_honest(fmus, fmus3, model):
+    assert validate_fmu(str(fmus3[model])) == []
+    md3, md2 = read_model_description(str(fmus3[model])), read_model_description(str(fmus[model]))
+    cs = md3.coSimulation
+    assert (md3.fmiVersion, cs.modelIdentifier) == ("3.0", model)
+    with zipfile.ZipFile(fmus3[model]) as z:
+        claims = ET.fromstring(z.read("modelDescription.xml")).find("CoSimulation").attrib
+    assert (claims["canGetAndSetFMUState"], claims["canSerializeFMUState"], claims["needsExecutionTool"]) == (
+        "true", "true", "false")
+    # event mode and early return where the block has fault windows: the actuator and sensor blocks
+    events = model in ("ActuatorFaultInjector", "SensorFaultInjector")
+    assert cs.hasEventMode == cs.mightReturnEarlyFromDoStep == has_fault_windows(BLOCKS[model]) == events
+    assert md3.guid != md2.guid   # another FMU: its state is refused by the FMI 2.0 one (test below)
+    vrs = [v.valueReference for v in md3.modelVariables]
+    assert len(set(vrs)) == len(vrs)
+
+
+# ---- the same values as FMI 2.0 --------------------------------------------------------------------------
+@pytest.mark.parametrize("model", MODELS)
+def test_fmpy_simulates_each_fmu_as_its_fmi2_twin(fmus, fmus3, model):
+    starts = {"SupercavitatingVehicle": {"delta_f": 0.02, "w0": 3.0},
+              "AdaptiveFTCController": {"z": -0.2, "reference.z": -1.0},
+              "ActuatorFaultInjector": {"delta_f_cmd": 0.3, "fin.rate_limit.rate": 0.5},
+              "SensorFaultInjector": {"z": -0.2, "z.bias.enabled": True, "z.bias.offset": 0.1}}[model]
+    r2, r3 = (simulate_fmu(str(f[model]), stop_time=2.0, step_size=1e-3, output_interval=1e-3,
+                           start_values=starts) for f in (fmus, fmus3))
+    assert r2.dtype.names == r3.dtype.names and len(r2) == len(r3) == 2001
+    for name in r2.dtype.names:
+        assert np.array_equal(r2[name], r3[name]), name
+
+
+@pytest.mark.parametrize("master", ["c", "python"])
+def test_run_with_fmi3_gives_the_fmi2_csv_bytes(fmus, fmus3, master, tmp_path):
+    folders = {}
+    for version, built in ((2, fmus), (3, fmus3)):
+        folders[version] = run_scenario(FAULTS, tmp_path / str(version), fmu_dir=Path(built[MODELS[0]]).parent,
+                                        master=master, fmi_version=version)
+    for law in ("ftc", "backstepping"):
+        assert (folders[3] / f"{law}.csv").read_bytes() == (folders[2] / f"{law}.csv").read_bytes(), law
+
+
+# ---- fault events ----------------------------------------------------------------------------------------
+BIAS = {"fin.bias.enabled": True, "fin.bias.onset": 0.05, "fin.bias.offset": 0.01}
+
+
+@pytest.mark.parametrize("event_mode", [False, True])
+@pytest.mark.parametrize("early_return", [False, True])
+def test_a_step_across_a_fault_onset_returns_early_at_it(fmus3, event_mode, early_return):
+    """A step of 0.1 s from 0 across the bias onset at 0.05 s: with early return it ends at the onset; event
+    handling is asked for (with event mode) whether or not it returned early.  The controller has no faults."""
+    inst = Instance3(fmus3["ActuatorFaultInjector"], event_mode=event_mode, early_return=early_return)
+    inst.initialize(**BIAS)
+    if event_mode:
+        assert inst.raw("fmi3EnterStepMode") == FMI3_OK   # exit initialization goes to event mode
+    status, event, terminate, early, last = inst.step(0.0, 0.1)
+    assert (status, early, terminate, event) == (FMI3_OK, early_return, False, event_mode)
+    assert last == (0.05 if early_return else 0.1)
+    assert inst.get_status("time") == (FMI3_OK, last)
+    inst.free()
+    ctrl = Instance3(fmus3["AdaptiveFTCController"], event_mode=False, early_return=True)
+    ctrl.initialize()
+    assert ctrl.step(0.0, 0.1) == (FMI3_OK, False, False, False, 0.1)
+    ctrl.free()
+
+
+def test_an_importer_with_a_coarse_step_applies_the_fault_at_its_time(fmus, fmus3):
+    """FMPy with steps of 0.1 s and the bias onset at 0.05 s.  With early return the bias is applied from 0.05 s
+    (the value held after the step from 0.05 is 0.01); without it from the next step at 0.1 s, as the FMI 2.0
+    FMU (the project's master hits the onset with its grid instead)."""
+    def run(path, **kw):
+        r = simulate_fmu(str(path), stop_time=0.3, step_size=0.1, output_interval=0.1, start_values=BIAS,
+                         output=["d_f"], **kw)
+        return [(round(float(t), 12), float(d)) for t, d in r]
+
+    fmi2 = run(fmus["ActuatorFaultInjector"])
+    assert fmi2 == [(0.0, 0.0), (0.1, 0.0), (0.2, 0.01), (0.3, 0.01)]
+    assert run(fmus3["ActuatorFaultInjector"]) == fmi2
+    early = run(fmus3["ActuatorFaultInjector"], early_return_allowed=True)
+    assert early == [(0.0, 0.0), (0.05, 0.0), (0.1, 0.01), (0.2, 0.01), (0.3, 0.01)]
+    # with event mode FMPy also records the event (a second row at its time)
+    events = run(fmus3["ActuatorFaultInjector"], early_return_allowed=True, use_event_mode=True)
+    assert events == [(0.0, 0.0), (0.05, 0.0), (0.05, 0.0), (0.1, 0.01), (0.2, 0.01), (0.3, 0.01)]
+
+
+def test_update_discrete_states_gives_the_next_fault_event(fmus3):
+    inst = Instance3(fmus3["ActuatorFaultInjector"], event_mode=True)
+    inst.initialize(**BIAS, fin__bias__end=0.25)
+    need, term, nominals, values, defined, nxt = inst.fmu.updateDiscreteStates()
+    assert (need, term, defined, nxt) == (False, False, True, 0.05)
+    inst.fmu.enterStepMode()
+    inst.step(0.0, 0.05)
+    assert inst.raw("fmi3EnterEventMode") == FMI3_OK
+    assert inst.fmu.updateDiscreteStates()[4:] == (True, 0.25)
+    inst.free()
+
+
+# ---- the state machine, bad input, unsupported calls -----------------------------------------------------
+def _in_step(i):
+    i.initialize()
+
+
+def _terminated(i):
+    i.initialize()
+    assert i.raw("fmi3Terminate") == FMI3_OK
+
+
+def _vr_args(i, name="time"):
+    return (ctypes.c_uint * 1)(i.vr[name]), ctypes.c_size_t(1), (ctypes.c_double * 1)(), ctypes.c_size_t(1)
+
+
+ILLEGAL = [   # (how to get there, the call, the state named)
+    (lambda i: None, lambda i: i.step(0.0, 1e-3)[0], "Instantiated"),
+    (lambda i: None, lambda i: i.raw("fmi3GetFloat64", *_vr_args(i)), "Instantiated"),
+    (lambda i: None, lambda i: i.raw("fmi3ExitInitializationMode"), "Instantiated"),
+    (lambda i: None, lambda i: i.raw("fmi3Terminate"), "Instantiated"),
+    (lambda i: None, lambda i: i.raw("fmi3EnterStepMode"), "Instantiated"),
+    (lambda i: i.fmu.enterInitializationMode(), lambda i: i.step(0.0, 1e-3)[0], "Initialization Mode"),
+    (lambda i: i.fmu.enterInitializationMode(), lambda i: i.raw("fmi3Terminate"), "Initialization Mode"),
+    (_in_step, lambda i: i.raw("fmi3EnterInitializationMode", False, 0.0, 0.0, False, 0.0), "Step Mode"),
+    (_in_step, lambda i: i.raw("fmi3EnterStepMode"), "Step Mode"),
+    (_in_step, lambda i: i.raw("fmi3UpdateDiscreteStates", *[ctypes.byref(ctypes.c_bool()) for _ in range(5)],
+                               ctypes.byref(ctypes.c_double())), "Step Mode"),
+    (_terminated, lambda i: i.step(0.0, 1e-3)[0], "Terminated"),
+    (_terminated, lambda i: i.raw("fmi3Terminate"), "Terminated"),
+]
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("case", range(len(ILLEGAL)))
+def test_illegal_calls_are_errors_that_name_the_function_and_the_state(fmus3, model, case):
+    reach, call, state = ILLEGAL[case]
+    inst = Instance3(fmus3[model])
+    reach(inst)
+    assert call(inst) == FMI3_ERROR
+    assert any("not allowed in state " + state in m for m in inst.errors()), inst.log
+    inst.free()
+
+
+def test_event_mode_is_refused_to_an_instance_created_without_it(fmus3):
+    inst = Instance3(fmus3["ActuatorFaultInjector"])
+    inst.initialize()
+    assert inst.raw("fmi3EnterEventMode") == FMI3_ERROR
+    assert any("without eventModeUsed" in m for m in inst.errors())
+    assert inst.step(0.0, 1e-3)[0] == FMI3_OK   # still in step mode
+    inst.free()
+
+
+def test_bad_values_are_refused_with_fmi3_names(fmus3):
+    inst = Instance3(fmus3["SupercavitatingVehicle"])
+    vr = (ctypes.c_uint * 1)(inst.vr["m"])
+    assert inst.raw("fmi3SetFloat64", vr, ctypes.c_size_t(1), (ctypes.c_double * 1)(-1.0), ctypes.c_size_t(1)) \
+        == FMI3_ERROR
+    assert any(m.startswith("parameter m = -1") for m in inst.errors()), inst.log
+    inst.initialize()
+    for name, value, expected in (("delta_f", float("nan"), "input delta_f = nan: not finite"),
+                                  ("time", 1.0, "fmi3SetFloat64: time (value reference"),
+                                  ("z", 1.0, "output z cannot be set")):
+        vr = (ctypes.c_uint * 1)(inst.vr[name])
+        assert inst.raw("fmi3SetFloat64", vr, ctypes.c_size_t(1), (ctypes.c_double * 1)(value),
+                        ctypes.c_size_t(1)) == FMI3_ERROR
+        assert any(expected in m for m in inst.errors()), (name, inst.log)
+    # a count of values that is not the count of value references; a value reference of another type
+    vr = (ctypes.c_uint * 1)(inst.vr["delta_f"])
+    assert inst.raw("fmi3SetFloat64", vr, ctypes.c_size_t(1), (ctypes.c_double * 2)(), ctypes.c_size_t(2)) \
+        == FMI3_ERROR
+    assert any("nValues = 2 but nValueReferences = 1" in m for m in inst.errors())
+    assert inst.raw("fmi3GetInt32", vr, ctypes.c_size_t(1), (ctypes.c_int32 * 1)(), ctypes.c_size_t(1)) == FMI3_ERROR
+    assert any("fmi3GetInt32: delta_f (value reference" in m and "not a Integer" in m for m in inst.errors()), \
+        inst.log
+    # a step at another time than the FMU's
+    assert inst.step(1.0, 1e-3)[0] == FMI3_ERROR
+    assert any("fmi3DoStep: expected currentCommunicationPoint = 0.0 but was 1.0" in m for m in inst.errors())
+    assert inst.step(0.0, 1e-3)[0] == FMI3_OK   # the refusals changed nothing
+    inst.free()
+
+
+UNSUPPORTED = {
+    "fmi3GetFloat32": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_float * 1)(), ctypes.c_size_t(1)),
+    "fmi3SetUInt64": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_uint64 * 1)(), ctypes.c_size_t(1)),
+    "fmi3GetString": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_char_p * 1)(), ctypes.c_size_t(1)),
+    "fmi3GetBinary": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_size_t * 1)(),
+                      (ctypes.POINTER(ctypes.c_ubyte) * 1)(), ctypes.c_size_t(1)),
+    "fmi3GetClock": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_bool * 1)()),
+    "fmi3GetIntervalDecimal": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_double * 1)(),
+                               (ctypes.c_int * 1)()),
+    "fmi3GetDirectionalDerivative": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_uint * 1)(0),
+                                     ctypes.c_size_t(1), (ctypes.c_double * 1)(), ctypes.c_size_t(1),
+                                     (ctypes.c_double * 1)(), ctypes.c_size_t(1)),
+    "fmi3EnterConfigurationMode": (),
+    "fmi3EnterContinuousTimeMode": (),
+    "fmi3SetTime": (ctypes.c_double(1.0),),
+    "fmi3GetNumberOfContinuousStates": (ctypes.byref(ctypes.c_size_t()),),
+    "fmi3GetNumberOfVariableDependencies": (ctypes.c_uint(0), ctypes.byref(ctypes.c_size_t())),
+    "fmi3GetOutputDerivatives": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_int32 * 1)(1),
+                                 (ctypes.c_double * 1)(), ctypes.c_size_t(1)),
+    "fmi3ActivateModelPartition": (ctypes.c_uint(0), ctypes.c_double(0.0)),
+}
+
+
+@pytest.mark.parametrize("function", sorted(UNSUPPORTED))
+def test_a_call_of_what_the_fmu_does_not_have_is_an_error_with_a_message(fmus3, function):
+    inst = Instance3(fmus3["SensorFaultInjector"])
+    inst.initialize()
+    assert inst.raw(function, *UNSUPPORTED[function]) == FMI3_ERROR
+    assert any(function in m and ("not supported" in m or "this FMU has no" in m) for m in inst.errors()), inst.log
+    assert inst.step(0.0, 1e-3)[0] == FMI3_OK
+    inst.free()
+
+
+def test_model_exchange_and_scheduled_execution_are_refused_at_instantiation(fmus3, tmp_path):
+    md = read_model_description(str(fmus3["SupercavitatingVehicle"]))
+    d = extract(str(fmus3["SupercavitatingVehicle"]), str(tmp_path / "fmu"))
+    lib = ctypes.CDLL(str(Path(d) / "binaries" / "x86_64-linux" / "SupercavitatingVehicle.so"))
+    logged = []
+    callback = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p)(
+        lambda env, status, category, message: logged.append(message.decode()))
+    lib.fmi3InstantiateModelExchange.restype = ctypes.c_void_p
+    assert lib.fmi3InstantiateModelExchange(b"x", md.guid.encode(), f"{d}/resources/".encode(), False, False, None,
+                                            callback) is None
+    lib.fmi3InstantiateScheduledExecution.restype = ctypes.c_void_p
+    assert lib.fmi3InstantiateScheduledExecution(b"x", md.guid.encode(), f"{d}/resources/".encode(), False, False,
+                                                 None, callback, None, None, None) is None
+    assert logged == ["fmi3InstantiateModelExchange: this FMU is for co-simulation only",
+                      "fmi3InstantiateScheduledExecution: this FMU is for co-simulation only"]
+
+
+def test_after_a_model_failure_only_gets_state_reset_and_free_are_allowed(fmus3):
+    inst = Instance3(fmus3["SupercavitatingVehicle"])
+    inst.fmu.enterInitializationMode(startTime=0.0)
+    inst.set(R=0.2)   # wider than the cavity: initialisation fails
+    assert inst.raw("fmi3ExitInitializationMode") == FMI3_ERROR
+    assert inst.step(0.0, 1e-2)[0] == FMI3_ERROR
+    assert "fmi3DoStep is not allowed in state error" in inst.errors()[-1]
+    assert inst.raw("fmi3SetFloat64", *_vr_args(inst, "delta_f")) == FMI3_ERROR
+    assert inst.get_status("z")[0] == FMI3_OK
+    assert inst.raw("fmi3Reset") == FMI3_OK
+    inst.initialize()
+    assert inst.step(0.0, 1e-3)[0] == FMI3_OK
+    inst.free()
+
+
+# ---- FMU state -------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("model", MODELS)
+def test_a_serialized_state_restores_the_instance_bit_for_bit(fmus3, model):
+    inst = Instance3(fmus3[model])
+    inst.initialize()
+    outputs = [v.name for v in inst.md.modelVariables if v.causality == "output" and v.type == "Float64"]
+    t = 0.0
+    for _ in range(100):
+        assert inst.step(t, 1e-2)[0] == FMI3_OK
+        t += 1e-2
+    state = inst.fmu.getFMUState()
+    data = bytes(inst.fmu.serializeFMUState(state))
+    inst.fmu.freeFMUState(state)
+    assert data.startswith(b"supercav-state\n\0")
+    ahead = []
+    for _ in range(50):
+        inst.step(t + len(ahead) * 1e-2, 1e-2)
+        ahead.append([inst.get_status(n)[1] for n in outputs])
+    restored = inst.fmu.deserializeFMUState(data)
+    inst.fmu.setFMUState(restored)
+    inst.fmu.freeFMUState(restored)
+    assert inst.get_status("time") == (FMI3_OK, t)
+    again = []
+    for _ in range(50):
+        assert inst.step(t + len(again) * 1e-2, 1e-2)[0] == FMI3_OK
+        again.append([inst.get_status(n)[1] for n in outputs])
+    assert again == ahead
+    inst.free()
+
+
+def test_corrupt_and_foreign_states_are_refused_with_fmi3_error(fmus, fmus3):
+    inst = Instance3(fmus3["ActuatorFaultInjector"])
+    inst.initialize()
+    state = inst.fmu.getFMUState()
+    data = bytearray(inst.fmu.serializeFMUState(state))
+    inst.fmu.freeFMUState(state)
+    data[-3] ^= 0x01
+    st = ctypes.c_void_p()
+    assert inst.raw("fmi3DeserializeFMUState", (ctypes.c_uint8 * len(data)).from_buffer(data),
+                    ctypes.c_size_t(len(data)), ctypes.byref(st)) == FMI3_ERROR
+    assert any(m.startswith("fmi3DeserializeFMUState: the state's checksum") for m in inst.errors()), inst.log
+    # a state of the FMI 2.0 FMU of the same block
+    from fmi_helpers import Instance
+    other = Instance(fmus["ActuatorFaultInjector"])
+    other.initialize()
+    fmi2_state = bytes(other.fmu.serializeFMUstate(other.fmu.getFMUstate()))
+    other.free()
+    buf = (ctypes.c_uint8 * len(fmi2_state)).from_buffer_copy(fmi2_state)
+    assert inst.raw("fmi3DeserializeFMUState", buf, ctypes.c_size_t(len(fmi2_state)), ctypes.byref(st)) == FMI3_ERROR
+    assert any("the state is of another FMU or build" in m for m in inst.errors()), inst.log
+    assert inst.raw("fmi3SetFMUState", ctypes.c_void_p(12345)) == FMI3_ERROR
+    assert inst.step(0.0, 1e-3)[0] == FMI3_OK
+    inst.free()
+
+
+# ---- another engine --------------------------------------------------------------------------------------
+def test_ecos_runs_the_fmi3_ssp_as_the_master(fmus3):
+    """The issue asks for 1e-3 m; Ecos steps the FMUs on the previous outputs, as the master in Jacobi order,
+    and gives the same numbers to rounding (measured: 2.6e-14 m)."""
+    from ecospy.EcosSimulation import EcosSimulation
+
+    from supercav_cosim.loop import simulate
+    from supercav_cosim.scenario import load_scenario
+    folder = Path(fmus3[MODELS[0]]).parent
+    ssp, osp = write_system_files(folder, FAULTS, "ftc", fmi_version=3)
+    assert osp is None   # libcosim reads FMI 2.0 only
+    stop, h = 20.0, 1e-3
+    reference = simulate(load_scenario(FAULTS), "ftc", "cosim", coupling="jacobi", fmu_dir=folder, fmi_version=3)
+    sim = EcosSimulation(step_size=h, ssp_path=str(ssp))
+    sim.init(0.0, "scenario")
+    z = []
+    for _ in range(round(stop / h)):
+        sim.step(1)
+        z.append(sim.get_real("plant::z"))
+    sim.terminate()
+    assert np.max(np.abs(np.asarray(z) - reference["plant.z"][1:])) <= 1e-9
