@@ -168,9 +168,13 @@ def main():
         run = {"libcosim": lambda: run_libcosim(ssp, args.stop), "ecos": lambda: run_ecos(ssp, args.stop, 1e-3)}
         print(min(run[args.one_engine]() for _ in range(args.repeat)))
         return
+    fmu_dir3 = ROOT / "build" / "fmi3"
     if not fmus_are_current(fmu_dir):
         build_fmus(fmu_dir)
+    if not fmus_are_current(fmu_dir3, fmi_version=3):
+        build_fmus(fmu_dir3, fmi_version=3)
     ssp, _ = write_system_files(fmu_dir, SCENARIO, args.law)
+    ssp3, _ = write_system_files(fmu_dir3, SCENARIO, args.law, fmi_version=3)
     s = load_scenario(SCENARIO, [f"simulation.stop={args.stop}"])
     steps = round((s.stop - s.start) / s.step)
 
@@ -180,24 +184,26 @@ def main():
     rows = [("monolithic (blocks in-process)", t_mono, None),
             ("  the same without the sensor block", t_mono3, None)]
     loop_s, identical = {}, {}
-    for coupling, loop, name, master_loop in (
-            ("gauss-seidel", LOOP, "gauss-seidel", "c"),
-            ("gauss-seidel", without, "  gauss-seidel without the sensor block", "c"),
-            ("jacobi", LOOP, "jacobi", "c"),
-            ("gauss-seidel", LOOP, "gauss-seidel, Python loop (--master python)", "python"),
-            ("gauss-seidel", without, "  gauss-seidel, Python loop, without the sensor block", "python"),
-            ("jacobi", LOOP, "jacobi, Python loop", "python")):
+    for coupling, loop, name, master_loop, fmi in (
+            ("gauss-seidel", LOOP, "gauss-seidel", "c", 2),
+            ("gauss-seidel", without, "  gauss-seidel without the sensor block", "c", 2),
+            ("jacobi", LOOP, "jacobi", "c", 2),
+            ("gauss-seidel", LOOP, "gauss-seidel, Python loop (--master python)", "python", 2),
+            ("gauss-seidel", without, "  gauss-seidel, Python loop, without the sensor block", "python", 2),
+            ("jacobi", LOOP, "jacobi, Python loop", "python", 2),
+            ("gauss-seidel", LOOP, "gauss-seidel, FMI 3.0 FMUs (--fmi 3)", "c", 3),
+            ("gauss-seidel", LOOP, "gauss-seidel, FMI 3.0 FMUs, Python loop", "python", 3)):
         loops = []
 
         def cosim():
             stats = {}
-            out = simulate(s, args.law, "cosim", coupling=coupling, fmu_dir=fmu_dir, stats=stats, loop=loop,
-                           master=master_loop)
+            out = simulate(s, args.law, "cosim", coupling=coupling, fmu_dir=fmu_dir if fmi == 2 else fmu_dir3,
+                           stats=stats, loop=loop, master=master_loop, fmi_version=fmi)
             loops.append(stats["loop_s"])
             return out
         t, out = best_of(args.repeat, cosim)
         if loop is LOOP and coupling == "gauss-seidel":
-            identical[master_loop] = bool((out.data == mono.data).all())
+            identical[f"{master_loop}{'' if fmi == 2 else ', FMI 3.0'}"] = bool((out.data == mono.data).all())
         loop_s[name] = min(loops)
         rows.append((f"project master, {name.strip()}" if loop is LOOP else name, t, min(loops)))
     sensor_cost = loop_s["gauss-seidel"] / loop_s["  gauss-seidel without the sensor block"] - 1
@@ -208,6 +214,8 @@ def main():
         rows.append(("Ecos on SupercavLoop.ssp", min(run_ecos(ssp, args.stop, s.step) for _ in range(args.repeat)),
                      None))
         rows.append(("  the same on one core", on_one_core("ecos", args.stop, args.repeat), None))
+        rows.append(("Ecos on the FMI 3.0 SupercavLoop.ssp", min(run_ecos(ssp3, args.stop, s.step)
+                                                                  for _ in range(args.repeat)), None))
         rows.append(("FMPy simulate_ssp", min(run_fmpy_ssp(ssp, args.stop, s.step) for _ in range(args.repeat)), None))
 
     md = [f"## Engines side by side\n\n`python benchmarks/bench_cosim.py` ({machine()}): paper_step_faults, "

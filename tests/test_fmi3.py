@@ -147,6 +147,22 @@ def test_run_with_fmi3_gives_the_fmi2_csv_bytes(fmus, fmus3, master, tmp_path):
         assert (folders[3] / f"{law}.csv").read_bytes() == (folders[2] / f"{law}.csv").read_bytes(), law
 
 
+@pytest.mark.parametrize("master", ["c", "python"])
+def test_a_divergence_is_the_same_outcome_with_fmi3(fmus, fmus3, master):
+    """The paper's gains with 25 deg limits lose the vehicle: the FMI 3.0 loop reports the same divergence, at the
+    same time, with the same rows (a failed fmi3DoStep, in either stepping loop)."""
+    from supercav_cosim.loop import Diverged, simulate
+    from supercav_cosim.scenario import load_scenario
+    scenario = load_scenario(FAULTS, ["faults.fin.u_max=0.4363", "faults.cavitator.u_max=0.4363"])
+    outcomes = []
+    for version, built in ((2, fmus), (3, fmus3)):
+        with pytest.raises(Diverged) as d:
+            simulate(scenario, "ftc", "cosim", fmu_dir=Path(built[MODELS[0]]).parent, master=master,
+                     fmi_version=version)
+        outcomes.append((d.value.time, d.value.reason, d.value.trajectory.data.tobytes()))
+    assert outcomes[0] == outcomes[1]
+
+
 # ---- fault events ----------------------------------------------------------------------------------------
 BIAS = {"fin.bias.enabled": True, "fin.bias.onset": 0.05, "fin.bias.offset": 0.01}
 

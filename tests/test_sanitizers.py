@@ -37,6 +37,21 @@ def fmus(tmp_path_factory):
         return build_fmus(tmp_path_factory.mktemp("sanitized_fmus"))
 
 
+@pytest.fixture(scope="module")
+def fmus3(tmp_path_factory):
+    """The FMI 3.0 FMUs with a sanitized shim."""
+    from supercav_cosim.fmus import build_fmus
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(SHIM_CFLAGS_VARIABLE, " ".join(SANITIZE))
+        return build_fmus(tmp_path_factory.mktemp("sanitized_fmus3"), fmi_version=3)
+
+
+@pytest.fixture(scope="module")
+def fmus_of(fmus, fmus3):
+    """conftest's ``fmus_of`` with the sanitized FMUs of both versions (the thread test runs over both)."""
+    return {2: fmus, 3: fmus3}
+
+
 def _sanitized_host(tmp_path_factory, source: str, *libs: str) -> Path:
     import fmpy
     exe = tmp_path_factory.mktemp("sanitized_host") / Path(source).stem

@@ -111,8 +111,11 @@ def _bad_states(data: bytes, guid: str, other_guid: str, inst) -> dict:
         "time before the start": (_rewritten(data, guid, set_key("time", -1.0)), "before start_time"),
         "a short buffer": (_rewritten(data, guid, lambda s: s["buffer"].pop()), f"a buffer of {n_buf} numbers"),
         "a string in the buffer": (_rewritten(data, guid, set_buffer(0, "x")), f"a buffer of {n_buf} numbers"),
-        "an unknown mode": (_rewritten(data, guid, set_buffer(n_buf - 2, 7.0)), "mode 7.0"),
-        "a stale flag of 2": (_rewritten(data, guid, set_buffer(n_buf - 1, 2.0)), "stale flag"),
+        # the buffer ends with the mode, the stale flag and the time (fmi/slave.py)
+        "an unknown mode": (_rewritten(data, guid, set_buffer(n_buf - 3, 7.0)), "mode 7.0"),
+        "a stale flag of 2": (_rewritten(data, guid, set_buffer(n_buf - 2, 2.0)), "stale flag"),
+        "a buffer time that is not the time": (_rewritten(data, guid, set_buffer(n_buf - 1, 123.0)),
+                                               "the buffer's time 123.0"),
         "a NaN parameter": (_rewritten(data, guid, set_buffer(first_param, float("nan"))), "parameter"),
         "a NaN output": (_rewritten(data, guid, set_buffer(out_lo, float("nan"))), "not a finite number within"),
         "an infinite input": (_rewritten(data, guid, set_buffer(in_vrs[0], float("inf"))),
@@ -156,7 +159,7 @@ def test_every_bad_state_is_refused_with_fmi2error_and_the_instance_is_unchanged
         assert status == FMI2_ERROR, (name, status, inst.log)
         assert any(says in m for m in inst.errors()), (name, says, inst.errors())
         assert _serialized(inst) == before and inst.fmu.getReal(outputs) == values, name
-    assert len(refused) == 30
+    assert len(refused) == 31
     # and the instance still steps as it did
     inst.fmu.doStep(20e-3, 1e-3)
 

@@ -120,7 +120,8 @@ def _fake_instance(name, fail_at_time=None, fail_function=None):
     functions = {"fmi2SetReal": _SET(set_real), "fmi2GetReal": _SET(get_real),
                  "fmi2GetBoolean": _GET_BOOL(lambda c, vr, n, val: 0), "fmi2DoStep": _STEP(do_step)}
     one = lambda kind: (kind * 1)()  # noqa: E731
-    return SimpleNamespace(name=name, dll=SimpleNamespace(**functions), c=None, sampled=False, n_in=1, n_out=1,
+    return SimpleNamespace(name=name, dll=SimpleNamespace(**functions), STEP_FUNCTIONS=tuple(functions), c=None,
+                           sampled=False, n_in=1, n_out=1,
                            n_bool=0, n_ff=0, in_vr=one(ctypes.c_uint), in_val=one(ctypes.c_double),
                            out_vr=one(ctypes.c_uint), out_val=one(ctypes.c_double), bool_vr=one(ctypes.c_uint),
                            bool_val=one(ctypes.c_int), rec_val=one(ctypes.c_double), rec_bool=one(ctypes.c_int),

@@ -30,12 +30,13 @@ def thread_host(tmp_path_factory):
 def _run(thread_host, fmu, unzipped, mode, steps=300, h=0.01):
     md = read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type in ("Real", "Float64")]
     args = [f"{vr[n]}={v!r}" for n, v in INPUTS[md.coSimulation.modelIdentifier].items()]
     r = subprocess.run([str(thread_host), str(unzipped), md.coSimulation.modelIdentifier, md.guid, mode, str(steps),
                         repr(h), *args, "--", *map(str, outs)], capture_output=True, text=True, timeout=300,
                        env={"PATH": "/usr/bin:/bin"})
     assert r.returncode == 0, r.stdout + r.stderr
+    assert outs, "no Real output to compare"
     values, status = {}, {}
     for line in r.stdout.splitlines():
         parts = line.split()

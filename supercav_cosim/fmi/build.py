@@ -39,19 +39,19 @@ from .model_description3 import model_description3
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 MODEL_DIR = PACKAGE_DIR / "model"
 NATIVE_DIR = Path(__file__).resolve().parent / "native"
-#: the FMU runtime and FMI 2.0 function table; the FMI 3.0 function table, linked with it in an FMI 3.0 FMU
-SHIM_SOURCE, FMI3_SOURCE = NATIVE_DIR / "fmu_shim.c", NATIVE_DIR / "fmi3_functions.c"
+#: the FMU runtime (interpreter loader, Python bridge, C-side values, state header: native/shim.h)
+SHIM_SOURCE = NATIVE_DIR / "fmu_shim.c"
+#: the function table and state machine of each FMI version, linked with the runtime into the FMU's binary
+FUNCTION_TABLES = {2: NATIVE_DIR / "fmi2_functions.c", 3: NATIVE_DIR / "fmi3_functions.c"}
 #: the FMI versions an FMU can be built for, and each one's platform folder for Linux x86-64
 FMI_VERSIONS = (2, 3)
 PLATFORM_FOLDERS = {2: "linux64", 3: "x86_64-linux"}
-#: what an FMI 3.0 binary exports: the FMI 3.0 functions and the runtime's Python module (fmi/slave.py)
-FMI3_EXPORTS = "{ global: fmi3*; PyInit__supercav_shim; local: *; };\n"
 #: what runs inside an FMU besides model/: the package markers and the slave base
 RUNTIME_FILES = ["__init__.py", "fmi/__init__.py", "fmi/slave.py"]
 #: the build's own code: a change to it changes what an FMU contains
 BUILD_FILES = [Path(__file__).resolve(), Path(__file__).resolve().parent / "model_description.py",
                Path(__file__).resolve().parent / "runtime.py", Path(__file__).resolve().parent / "model_description3.py",
-               SHIM_SOURCE, FMI3_SOURCE, NATIVE_DIR / "shim.h"]
+               SHIM_SOURCE, *FUNCTION_TABLES.values(), NATIVE_DIR / "shim.h"]
 #: pythonfmu finds the slave class by this literal pattern in the slave module's source
 SLAVE_CLASS = re.compile(r"^class (\w+)\(\s*Fmi2Slave\s*\)\s*:", re.MULTILINE)
 #: an import line of the project's package, renamed to the vendored package
@@ -137,17 +137,13 @@ def _fmi_headers() -> Path:
 
 
 def compile_shim(dest: Path, real_library: str, fmi_version: int = 2) -> None:
-    """Compile the loader shim against this interpreter's headers (gcc), with the FMI 3.0 function table for
-    ``fmi_version`` 3 (exporting only that: :data:`FMI3_EXPORTS`); raises :class:`BuildError`."""
+    """Compile the FMU's binary against this interpreter's headers (gcc): the runtime and the function table of
+    ``fmi_version`` (:data:`FUNCTION_TABLES`), which with the runtime's Python module is all it exports (the
+    runtime's functions are hidden: shim.h); raises :class:`BuildError`."""
     include = sysconfig.get_paths()["include"]
-    sources, link = [str(SHIM_SOURCE)], []
-    if fmi_version == 3:
-        exports = dest.with_suffix(".exports")
-        exports.write_text(FMI3_EXPORTS, encoding="ascii")
-        sources.append(str(FMI3_SOURCE))
-        link = [f"-Wl,--version-script={exports}"]
+    sources = [str(SHIM_SOURCE), str(FUNCTION_TABLES[fmi_version])]
     cmd = [_shim_cc(), "-shared", "-fPIC", "-O2", "-Wall", "-Werror", "-Wno-format-truncation", f'-DSHIM_REAL_LIBRARY="{real_library}"',
-           *_shim_cflags(), f"-I{_fmi_headers()}", f"-I{include}", *sources, "-o", str(dest), *link, "-ldl",
+           *_shim_cflags(), f"-I{_fmi_headers()}", f"-I{include}", *sources, "-o", str(dest), "-ldl",
            "-lpthread"]
     try:
         subprocess.run(cmd, check=True, capture_output=True, text=True)

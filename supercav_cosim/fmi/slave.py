@@ -418,6 +418,8 @@ class BlockSlave(Fmi2Slave):
         if time < start_time:
             raise InvalidState(f"time = {time!r} is before start_time = {start_time!r}")
         mode, stale = buffer[self._mode_slot], buffer[self._stale_slot]
+        if buffer[self._time_slot] != time:
+            raise InvalidState(f"the buffer's time {buffer[self._time_slot]!r} is not the state's time {time!r}")
         if mode not in range(len(MODES)):
             raise InvalidState(f"mode {mode!r}: expected one of 0..{len(MODES) - 1} ({', '.join(MODES)})")
         if stale not in (0.0, 1.0):

@@ -1,10 +1,10 @@
 /*
  * supercav-cosim FMI 3.0 co-simulation interface: the FMI 3.0 function table and its state machine.
  *
- * Linked into one library with fmu_shim.c, the FMU runtime (the interpreter loader, the Python bridge, the
- * C-side value cache and the serialized-state header), which it reaches through the runtime's FMI 2.0 entry
- * points and shim.h; the build's version script exports only the fmi3* functions (and the runtime's Python
- * module), so the FMI 2.0 names stay inside.  What this file adds:
+ * Linked into an FMI 3.0 FMU's binary with fmu_shim.c, the FMU runtime (the interpreter loader, the Python
+ * bridge, the C-side value cache and the serialized-state header: shim.h), as fmi2_functions.c is into an FMI 2.0
+ * one.  Each function checks the call against the FMI 3.0 states and hands it to the runtime.  What this file
+ * adds to the runtime:
  *   - the FMI 3.0 states (as the Modelica Reference-FMUs' fmi3Functions.c: a mask of legal states per call),
  *     with event mode for an importer that instantiates with eventModeUsed;
  *   - the variable types: Float64, Int32 and Boolean are the FMUs' (FMI 2.0 Real, Integer, Boolean), plus the
@@ -22,7 +22,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2Functions.h"
 #include "fmi3Functions.h"
 #include "shim.h"
 
@@ -53,7 +52,7 @@ static const char *F3_STATE_NAMES[F3_N_STATES] = {"Instantiated", "Initializatio
 #define MASK_FMU_STATE AnyState
 
 typedef struct {
-    fmi2Component inner;               /* the runtime's instance */
+    void *inner;                       /* the runtime's instance */
     fmi2CallbackFunctions callbacks;   /* given to the runtime: its logger is bridge_logger */
     fmi3InstanceEnvironment environment;
     fmi3LogMessageCallback log_message;
@@ -70,7 +69,7 @@ static int state_of(const Instance *i)
 }
 
 /* ---- logging ----------------------------------------------------------------------------------------- */
-/* FMI 2.0 names in the runtime's messages, and what a host of this FMI 3.0 FMU called */
+/* FMI 2.0 names in the slave's messages (fmi/slave.py writes them), and what a host of this FMI 3.0 FMU called */
 static const char *RENAMED[][2] = {
     {"fmi2SetReal", "fmi3SetFloat64"}, {"fmi2GetReal", "fmi3GetFloat64"}, {"fmi2SetInteger", "fmi3SetInt32"},
     {"fmi2GetInteger", "fmi3GetInt32"}, {"fmi2SetBoolean", "fmi3SetBoolean"}, {"fmi2GetBoolean", "fmi3GetBoolean"},
@@ -196,8 +195,8 @@ FMI3_Export fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fm
     i->callbacks.allocateMemory = allocate;
     i->callbacks.freeMemory = free;
     i->callbacks.componentEnvironment = i;
-    i->inner = fmi2Instantiate(instanceName, fmi2CoSimulation, instantiationToken, location, &i->callbacks,
-                               visible ? fmi2True : fmi2False, loggingOn ? fmi2True : fmi2False);
+    i->inner = shim_instantiate(instanceName, instantiationToken, location, &i->callbacks, visible ? fmi2True : fmi2False,
+                                loggingOn ? fmi2True : fmi2False);
     if (!i->inner) {
         free(i->name);
         free(i);
@@ -242,7 +241,7 @@ FMI3_Export void fmi3FreeInstance(fmi3Instance instance)
 {
     if (!instance) return;
     Instance *i = I(instance);
-    fmi2FreeInstance(i->inner); /* the runtime logs nothing more to this instance */
+    shim_free_instance(i->inner); /* the runtime logs nothing more to this instance */
     free(i->name);
     free(i);
 }
@@ -251,8 +250,8 @@ FMI3_Export fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean lo
                                            const fmi3String categories[])
 {
     REQUIRE(instance, "fmi3SetDebugLogging", MASK_fmi3SetDebugLogging);
-    return (fmi3Status)fmi2SetDebugLogging(I(instance)->inner, loggingOn ? fmi2True : fmi2False, nCategories,
-                                           categories);
+    return (fmi3Status)shim_set_debug_logging(I(instance)->inner, loggingOn ? fmi2True : fmi2False, nCategories,
+                                              categories);
 }
 
 /* ---- life cycle ------------------------------------------------------------------------------------------ */
@@ -269,17 +268,17 @@ FMI3_Export fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Bo
 {
     REQUIRE(instance, "fmi3EnterInitializationMode", MASK_fmi3EnterInitializationMode);
     Instance *i = I(instance);
-    fmi2Status st = fmi2SetupExperiment(i->inner, toleranceDefined ? fmi2True : fmi2False, tolerance, startTime,
-                                        stopTimeDefined ? fmi2True : fmi2False, stopTime);
+    fmi2Status st = shim_setup_experiment(i->inner, "fmi3EnterInitializationMode", toleranceDefined ? fmi2True : fmi2False,
+                                          tolerance, startTime, stopTimeDefined ? fmi2True : fmi2False, stopTime);
     if (st > fmi2Warning) return (fmi3Status)st;
-    return moved(i, fmi2EnterInitializationMode(i->inner), F3_INITIALIZATION);
+    return moved(i, shim_enter_initialization_mode(i->inner), F3_INITIALIZATION);
 }
 
 FMI3_Export fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
 {
     REQUIRE(instance, "fmi3ExitInitializationMode", MASK_fmi3ExitInitializationMode);
     Instance *i = I(instance);
-    return moved(i, fmi2ExitInitializationMode(i->inner), i->event_mode_used ? F3_EVENT : F3_STEP);
+    return moved(i, shim_exit_initialization_mode(i->inner), i->event_mode_used ? F3_EVENT : F3_STEP);
 }
 
 FMI3_Export fmi3Status fmi3EnterEventMode(fmi3Instance instance)
@@ -325,14 +324,14 @@ FMI3_Export fmi3Status fmi3Terminate(fmi3Instance instance)
 {
     REQUIRE(instance, "fmi3Terminate", MASK_fmi3Terminate);
     Instance *i = I(instance);
-    return moved(i, fmi2Terminate(i->inner), F3_TERMINATED);
+    return moved(i, shim_terminate(i->inner), F3_TERMINATED);
 }
 
 FMI3_Export fmi3Status fmi3Reset(fmi3Instance instance)
 {
     REQUIRE(instance, "fmi3Reset", MASK_fmi3Reset);
     Instance *i = I(instance);
-    return moved(i, fmi2Reset(i->inner), F3_INSTANTIATED);
+    return moved(i, shim_reset(i->inner), F3_INSTANTIATED);
 }
 
 /* ---- values ---------------------------------------------------------------------------------------------- */
@@ -402,12 +401,12 @@ FMI3_Export fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueRefe
     }
     fmi2Status st = fmi2OK;
     if (n_time == 0) {
-        st = fmi2GetReal(i->inner, valueReferences, nValueReferences, values);
+        st = shim_get_real(i->inner, "fmi3GetFloat64", valueReferences, nValueReferences, values);
     } else {
         double small_values[SMALL];
         double *got = n_rest <= SMALL ? small_values : (double *)malloc(n_rest * sizeof *got);
         if (!got) st = fmi2Error;
-        else if (n_rest) st = fmi2GetReal(i->inner, rest, n_rest, got);
+        else if (n_rest) st = shim_get_real(i->inner, "fmi3GetFloat64", rest, n_rest, got);
         if (st <= fmi2Warning) {
             const double t = shim_time(i->inner);
             for (size_t k = 0, r = 0, a = 0; k < nValueReferences; ++k)
@@ -439,7 +438,7 @@ FMI3_Export fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueRefe
         log_error(i, "fmi3SetFloat64: values is NULL");
         return fmi3Error;
     }
-    return (fmi3Status)fmi2SetReal(i->inner, valueReferences, nValueReferences, values);
+    return (fmi3Status)shim_set_real(i->inner, "fmi3SetFloat64", valueReferences, nValueReferences, values);
 }
 
 /* the count check of a call of Int32 or Boolean values: "time" is a Float64, the runtime refuses it there */
@@ -463,7 +462,8 @@ FMI3_Export fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueRefere
 {
     REQUIRE(instance, "fmi3GetInt32", MASK_GET);
     if (!scalars(I(instance), "fmi3GetInt32", valueReferences, nValueReferences, values, nValues)) return fmi3Error;
-    return (fmi3Status)fmi2GetInteger(I(instance)->inner, valueReferences, nValueReferences, values);
+    return (fmi3Status)shim_get_integer(I(instance)->inner, "fmi3GetInt32", valueReferences, nValueReferences,
+                                        values);
 }
 
 FMI3_Export fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -471,7 +471,8 @@ FMI3_Export fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueRefere
 {
     REQUIRE(instance, "fmi3SetInt32", MASK_SET);
     if (!scalars(I(instance), "fmi3SetInt32", valueReferences, nValueReferences, values, nValues)) return fmi3Error;
-    return (fmi3Status)fmi2SetInteger(I(instance)->inner, valueReferences, nValueReferences, values);
+    return (fmi3Status)shim_set_integer(I(instance)->inner, "fmi3SetInt32", valueReferences, nValueReferences,
+                                        values);
 }
 
 /* fmi3Boolean is a C bool, fmi2Boolean an int: converted through a buffer */
@@ -484,7 +485,7 @@ FMI3_Export fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueRefe
     fmi2Boolean small[SMALL];
     fmi2Boolean *got = nValueReferences <= SMALL ? small : (fmi2Boolean *)malloc(nValueReferences * sizeof *got);
     if (!got) return fmi3Error;
-    fmi2Status st = fmi2GetBoolean(i->inner, valueReferences, nValueReferences, got);
+    fmi2Status st = shim_get_boolean(i->inner, "fmi3GetBoolean", valueReferences, nValueReferences, got);
     if (st <= fmi2Warning)
         for (size_t k = 0; k < nValueReferences; ++k) values[k] = got[k] != fmi2False;
     if (got != small) free(got);
@@ -501,7 +502,7 @@ FMI3_Export fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueRefe
     fmi2Boolean *given = nValueReferences <= SMALL ? small : (fmi2Boolean *)malloc(nValueReferences * sizeof *given);
     if (!given) return fmi3Error;
     for (size_t k = 0; k < nValueReferences; ++k) given[k] = values[k] ? fmi2True : fmi2False;
-    fmi2Status st = fmi2SetBoolean(i->inner, valueReferences, nValueReferences, given);
+    fmi2Status st = shim_set_boolean(i->inner, "fmi3SetBoolean", valueReferences, nValueReferences, given);
     if (given != small) free(given);
     return (fmi3Status)st;
 }
@@ -600,7 +601,7 @@ FMI3_Export fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3Va
 FMI3_Export fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
     REQUIRE(instance, "fmi3GetFMUState", MASK_FMU_STATE);
-    return (fmi3Status)fmi2GetFMUstate(I(instance)->inner, (fmi2FMUstate *)FMUState);
+    return (fmi3Status)shim_get_fmu_state(I(instance)->inner, "fmi3GetFMUState", (fmi2FMUstate *)FMUState);
 }
 
 /* a state restored: the FMI 3.0 state follows the runtime's (in step mode an importer that uses events is
@@ -609,7 +610,7 @@ FMI3_Export fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUSt
 {
     REQUIRE(instance, "fmi3SetFMUState", MASK_FMU_STATE);
     Instance *i = I(instance);
-    fmi2Status st = fmi2SetFMUstate(i->inner, (fmi2FMUstate)FMUState);
+    fmi2Status st = shim_set_fmu_state(i->inner, "fmi3SetFMUState", (fmi2FMUstate)FMUState);
     if (st <= fmi2Warning) {
         switch (shim_state(i->inner)) {
         case SHIM_INSTANTIATED: i->state = F3_INSTANTIATED; break;
@@ -624,29 +625,30 @@ FMI3_Export fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUSt
 FMI3_Export fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
     REQUIRE(instance, "fmi3FreeFMUState", MASK_FMU_STATE);
-    return (fmi3Status)fmi2FreeFMUstate(I(instance)->inner, (fmi2FMUstate *)FMUState);
+    return (fmi3Status)shim_free_fmu_state(I(instance)->inner, "fmi3FreeFMUState", (fmi2FMUstate *)FMUState);
 }
 
 FMI3_Export fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size)
 {
     REQUIRE(instance, "fmi3SerializedFMUStateSize", MASK_FMU_STATE);
-    return (fmi3Status)fmi2SerializedFMUstateSize(I(instance)->inner, (fmi2FMUstate)FMUState, size);
+    return (fmi3Status)shim_serialized_fmu_state_size(I(instance)->inner, "fmi3SerializedFMUStateSize",
+                                                      (fmi2FMUstate)FMUState, size);
 }
 
 FMI3_Export fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[],
                                              size_t size)
 {
     REQUIRE(instance, "fmi3SerializeFMUState", MASK_FMU_STATE);
-    return (fmi3Status)fmi2SerializeFMUstate(I(instance)->inner, (fmi2FMUstate)FMUState, (fmi2Byte *)serializedState,
-                                             size);
+    return (fmi3Status)shim_serialize_fmu_state(I(instance)->inner, "fmi3SerializeFMUState", (fmi2FMUstate)FMUState,
+                                                (fmi2Byte *)serializedState, size);
 }
 
 FMI3_Export fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
                                                fmi3FMUState *FMUState)
 {
     REQUIRE(instance, "fmi3DeserializeFMUState", MASK_FMU_STATE);
-    return (fmi3Status)fmi2DeSerializeFMUstate(I(instance)->inner, (const fmi2Byte *)serializedState, size,
-                                               (fmi2FMUstate *)FMUState);
+    return (fmi3Status)shim_deserialize_fmu_state(I(instance)->inner, "fmi3DeserializeFMUState",
+                                                  (const fmi2Byte *)serializedState, size, (fmi2FMUstate *)FMUState);
 }
 
 /* ---- derivatives, configuration, clocks, model exchange: not this FMU's -------------------------------- */
@@ -845,7 +847,7 @@ FMI3_Export fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentComm
         end = te;
         early = 1;
     }
-    fmi2Status st = fmi2DoStep(i->inner, t, early ? te - t : h, noSetFMUStatePriorToCurrentPoint);
+    fmi2Status st = shim_do_step(i->inner, t, early ? te - t : h, noSetFMUStatePriorToCurrentPoint);
     const int ok = st <= fmi2Warning;
     if (eventHandlingNeeded) *eventHandlingNeeded = ok && i->event_mode_used && te <= end;
     if (terminateSimulation) *terminateSimulation = fmi3False;

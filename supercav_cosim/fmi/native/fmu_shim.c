@@ -1,5 +1,8 @@
 /*
- * supercav-cosim FMU loader shim: the FMU's binary, in front of pythonfmu's export library.
+ * supercav-cosim FMU runtime: the FMU's binary, in front of pythonfmu's export library, with one function table
+ * linked to it: fmi2_functions.c for an FMI 2.0 FMU, fmi3_functions.c for an FMI 3.0 one (as the Reference-FMUs
+ * keep each version's functions and state machine in a file of its own).  The tables call the functions of
+ * shim.h, which are hidden: the binary exports the table's FMI functions and this runtime's Python module.
  *
  * Why: pythonfmu's export library does not link libpython; it expects libpython's symbols to be in the
  * process already (true in a Python host, false in a C/C++ host, where dlopen fails with
@@ -8,8 +11,8 @@
  *      process already has one;
  *   2. initialises the interpreter with an explicit home (isolated: no PYTHONHOME/PYTHONPATH, no user site,
  *      no signal handlers) unless it is already initialised, and releases the GIL;
- *   3. loads the real export library from the FMU's binaries folder and forwards every FMI call to it;
- *   4. wraps the host's logger: messages are formatted safely, honour fmi2SetDebugLogging and its categories
+ *   3. loads the real export library from the FMU's binaries folder and forwards to it what is not done here;
+ *   4. wraps the host's logger: messages are formatted safely, honour the debug logging and its categories
  *      (errors are always passed on), and a call during which the slave logged an error returns fmi2Error;
  *   5. keeps every variable's value in C memory, one buffer of doubles per instance indexed by value
  *      reference, shared with the Python slave (which gets it as a memoryview from this library's Python
@@ -109,39 +112,25 @@ typedef struct {
     size_t n_states, cap_states;
 } ShimComponent;
 
+#define S(c) ((ShimComponent *)(c))
 #define MODE_SLOT(s) ((int)(s)->values[n_variables])
 #define STALE_SLOT(s) ((s)->values[n_variables + 1])
 #define TIME_SLOT(s) ((s)->values[n_variables + 2])
 /* the buffer: the values, then the mode, the stale flag and the slave's time (fmi/slave.py) */
 #define BUFFER_SLOTS (n_variables + 3)
 
-/* ---- the FMI 2.0 co-simulation state machine (as the Modelica Reference-FMUs' fmi2Functions.c) ---------------
- * The states, with the codes the slave keeps in the buffer's mode slot (fmi/slave.py MODES).  "error" is the
- * state after the model itself failed (inconsistent parameters, a failed step, a vehicle outside the model's
- * envelope): only fmi2Get*, the FMU-state calls, fmi2Reset and fmi2FreeInstance are then allowed.  A call
- * refused for its arguments (a NaN input, a step at the wrong time) returns fmi2Error and leaves the state. */
-/* shim.h's values, which the FMI 3.0 function table reads */
+/* ---- the model's life-cycle states --------------------------------------------------------------------------
+ * The states (shim.h SHIM_*), with the codes the slave keeps in the buffer's mode slot (fmi/slave.py MODES): those
+ * of FMI 2.0 co-simulation, onto which fmi3_functions.c maps FMI 3.0's.  "error" is the state after the model
+ * itself failed (inconsistent parameters, a failed step, a vehicle outside the model's envelope).  Which call is
+ * legal in which state is each function table's (fmi2_functions.c, fmi3_functions.c): the runtime's functions
+ * (shim_*) are called only where they are legal.  A call refused for its arguments (a NaN input, a step at the
+ * wrong time) returns fmi2Error and leaves the state. */
 enum { STATE_INSTANTIATED = SHIM_INSTANTIATED, STATE_INITIALIZATION = SHIM_INITIALIZATION,
        STATE_STEP_COMPLETE = SHIM_STEP_COMPLETE, STATE_ERROR = SHIM_ERROR, STATE_TERMINATED = SHIM_TERMINATED,
        N_STATES };
 static const char *STATE_NAMES[N_STATES] = {"instantiated", "initialization mode", "step complete", "error",
                                             "terminated"};
-#define IN_INSTANTIATED (1 << STATE_INSTANTIATED)
-#define IN_INITIALIZATION (1 << STATE_INITIALIZATION)
-#define IN_STEP_COMPLETE (1 << STATE_STEP_COMPLETE)
-#define IN_ERROR (1 << STATE_ERROR)
-#define IN_TERMINATED (1 << STATE_TERMINATED)
-#define IN_ANY (IN_INSTANTIATED | IN_INITIALIZATION | IN_STEP_COMPLETE | IN_ERROR | IN_TERMINATED)
-/* which call is legal in which states */
-#define LEGAL_fmi2SetupExperiment IN_INSTANTIATED
-#define LEGAL_fmi2EnterInitializationMode IN_INSTANTIATED
-#define LEGAL_fmi2ExitInitializationMode IN_INITIALIZATION
-#define LEGAL_fmi2Terminate IN_STEP_COMPLETE
-#define LEGAL_fmi2DoStep IN_STEP_COMPLETE
-#define LEGAL_GET (IN_INITIALIZATION | IN_STEP_COMPLETE | IN_ERROR | IN_TERMINATED)
-#define LEGAL_SET (IN_INSTANTIATED | IN_INITIALIZATION | IN_STEP_COMPLETE)
-#define LEGAL_FMU_STATE IN_ANY
-#define LEGAL_STATUS (IN_STEP_COMPLETE | IN_ERROR | IN_TERMINATED)
 
 static int state_of(const ShimComponent *s)
 {
@@ -157,19 +146,21 @@ static void set_state(ShimComponent *s, int st)
 
 static void shim_error(ShimComponent *s, const char *fmt, ...);
 
-/* 1 when function is legal in the instance's state; otherwise 0, and the refusal logged */
-static int legal(ShimComponent *s, const char *function, int states)
+/* 1 when function is legal in the instance's state (a mask of SHIM_IN_*); otherwise 0, and the refusal logged */
+int shim_legal(void *c, const char *function, int states)
 {
+    ShimComponent *s = (ShimComponent *)c;
+    s->error_logged = 0;
     if ((1 << state_of(s)) & states) return 1;
     shim_error(s, "%s is not allowed in state %s", function, STATE_NAMES[state_of(s)]);
     return 0;
 }
 
-#define REQUIRE(c, function, states)                                   \
+/* the start of a runtime function: a call of an instance, no error logged yet */
+#define BEGIN(c)                                                       \
     do {                                                               \
         if (!(c)) return fmi2Error;                                    \
         S(c)->error_logged = 0;                                        \
-        if (!legal(S(c), function, states)) return fmi2Error;          \
     } while (0)
 
 /* the instance whose Python slave is being constructed on this thread (fmi2Instantiate, fmi2Reset) */
@@ -634,7 +625,6 @@ static fmi2Status checked(ShimComponent *s, fmi2Status status)
     return status;
 }
 
-#define S(c) ((ShimComponent *)(c))
 #define FORWARD(c, call)                                   \
     do {                                                   \
         if (!(c)) return fmi2Error;                        \
@@ -644,17 +634,14 @@ static fmi2Status checked(ShimComponent *s, fmi2Status status)
         return checked(S(c), st_);                         \
     } while (0)
 
-/* ---- FMI 2 API ---------------------------------------------------------------------------------------- */
+/* ---- the instances: the runtime's functions for the function tables (shim.h) -------------------------------- */
 /* a call of a capability modelDescription.xml says the FMU does not have */
-static fmi2Status unsupported(fmi2Component c, const char *function)
+fmi2Status shim_unsupported(void *c, const char *function)
 {
     if (!c) return fmi2Error;
     shim_error(S(c), "%s is not supported by this FMU (see its modelDescription.xml capabilities)", function);
     return fmi2Error;
 }
-
-FMI2_Export const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-FMI2_Export const char *fmi2GetVersion(void) { return fmi2Version; }
 
 /* Freed instances, kept for reuse by the next fmi2Instantiate of the same FMU from the same folder: pythonfmu
  * 0.7 leaks on every instantiation (findClass runs the slave module again and keeps the classes it creates, their
@@ -726,19 +713,16 @@ static void destroy(ShimComponent *s)
     free(s);
 }
 
-FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
-                                          fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
-                                          fmi2Boolean visible, fmi2Boolean loggingOn)
+/* a new instance for the host's callbacks (its logger is required), or NULL with the reason logged; the
+   runtime loads the interpreter and pythonfmu's library on the first */
+void *shim_instantiate(fmi2String instanceName, fmi2String fmuGUID, fmi2String fmuResourceLocation,
+                       const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean loggingOn)
 {
+    const fmi2Type fmuType = fmi2CoSimulation;
     if (!functions || !functions->logger) return NULL;
     if (!load_real_library()) {
         functions->logger(functions->componentEnvironment, instanceName ? instanceName : "", fmi2Error,
                           "logStatusError", "%s", load_error);
-        return NULL;
-    }
-    if (fmuType != fmi2CoSimulation) {
-        functions->logger(functions->componentEnvironment, instanceName ? instanceName : "", fmi2Error,
-                          "logStatusError", "fmi2Instantiate: this FMU is for co-simulation only");
         return NULL;
     }
     keep_thread_state();
@@ -782,7 +766,7 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     return s;
 }
 
-FMI2_Export void fmi2FreeInstance(fmi2Component c)
+void shim_free_instance(void *c)
 {
     if (!c) return;
     ShimComponent *s = S(c);
@@ -792,8 +776,7 @@ FMI2_Export void fmi2FreeInstance(fmi2Component c)
     if (!put_in_pool(s)) destroy(s);
 }
 
-FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
-                                           const fmi2String categories[])
+fmi2Status shim_set_debug_logging(void *c, fmi2Boolean loggingOn, size_t nCategories, const fmi2String categories[])
 {
     if (!c) return fmi2Error;
     ShimComponent *s = S(c);
@@ -817,13 +800,13 @@ static fmi2Status transition(ShimComponent *s, fmi2Status st, int next)
     return st;
 }
 
-FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
-                                           fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+fmi2Status shim_setup_experiment(void *c, const char *function, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                                 fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
-    REQUIRE(c, "fmi2SetupExperiment", LEGAL_fmi2SetupExperiment);
+    BEGIN(c);
     if (startTime != startTime || startTime == INFINITY || startTime == -INFINITY ||
         (stopTimeDefined && (stopTime != stopTime || stopTime < startTime))) {
-        shim_error(S(c), "fmi2SetupExperiment: startTime = %g, stopTime = %g: need a finite start and stop >= start",
+        shim_error(S(c), "%s: startTime = %g, stopTime = %g: need a finite start and stop >= start", function,
                    startTime, stopTimeDefined ? stopTime : INFINITY);
         return fmi2Error;
     }
@@ -832,16 +815,16 @@ FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranc
                                                   stopTimeDefined, stopTime));
 }
 
-FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+fmi2Status shim_enter_initialization_mode(void *c)
 {
-    REQUIRE(c, "fmi2EnterInitializationMode", LEGAL_fmi2EnterInitializationMode);
+    BEGIN(c);
     keep_thread_state();
     return transition(S(c), real_fmi2EnterInitializationMode(S(c)->inner), STATE_INITIALIZATION);
 }
 
-FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+fmi2Status shim_exit_initialization_mode(void *c)
 {
-    REQUIRE(c, "fmi2ExitInitializationMode", LEGAL_fmi2ExitInitializationMode);
+    BEGIN(c);
     keep_thread_state();
     fmi2Status st = real_fmi2ExitInitializationMode(S(c)->inner);
     st = checked(S(c), st);
@@ -850,14 +833,14 @@ FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     return st;
 }
 
-FMI2_Export fmi2Status fmi2Terminate(fmi2Component c)
+fmi2Status shim_terminate(void *c)
 {
-    REQUIRE(c, "fmi2Terminate", LEGAL_fmi2Terminate);
+    BEGIN(c);
     keep_thread_state();
     return transition(S(c), real_fmi2Terminate(S(c)->inner), STATE_TERMINATED);
 }
 
-FMI2_Export fmi2Status fmi2Reset(fmi2Component c)
+fmi2Status shim_reset(void *c)
 {
     if (!c) return fmi2Error;
     /* pythonfmu constructs the slave again: it takes the buffer again and writes the start values into it */
@@ -1064,22 +1047,23 @@ static int set_value(ShimComponent *s, fmi2ValueReference vr, const Variable *v,
 
 #define FAST(c) ((c) && S(c)->attached && S(c)->values)
 
-#define FAST_SET(name, type_code, ctype)                                                                  \
-    FMI2_Export fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const ctype value[]) \
+#define FAST_SET(shim_name, real, type_code, ctype)                                                         \
+    fmi2Status shim_name(void *c, const char *function, const fmi2ValueReference vr[], size_t nvr,          \
+                         const ctype value[])                                                              \
     {                                                                                                      \
-        REQUIRE(c, #name, LEGAL_SET);                                                                      \
-        if (!FAST(c)) FORWARD(c, real_##name(S(c)->inner, vr, nvr, value));                                \
+        BEGIN(c);                                                                                          \
+        if (!FAST(c)) FORWARD(c, real(S(c)->inner, vr, nvr, value));                                       \
         ShimComponent *s = S(c);                                                                           \
         fmi2Status status = fmi2OK;                                                                        \
         for (size_t i = 0; i < nvr; ++i) {                                                                 \
-            const Variable *v = variable(s, #name, vr[i], type_code);                                      \
+            const Variable *v = variable(s, function, vr[i], type_code);                                   \
             if (!v || !set_value(s, vr[i], v, (double)value[i])) status = fmi2Error;                       \
         }                                                                                                  \
         return status;                                                                                     \
     }
-FAST_SET(fmi2SetReal, TYPE_REAL, fmi2Real)
-FAST_SET(fmi2SetInteger, TYPE_INTEGER, fmi2Integer)
-FAST_SET(fmi2SetBoolean, TYPE_BOOLEAN, fmi2Boolean)
+FAST_SET(shim_set_real, real_fmi2SetReal, TYPE_REAL, fmi2Real)
+FAST_SET(shim_set_integer, real_fmi2SetInteger, TYPE_INTEGER, fmi2Integer)
+FAST_SET(shim_set_boolean, real_fmi2SetBoolean, TYPE_BOOLEAN, fmi2Boolean)
 
 /* 1 when the buffer holds the value of every requested variable of the type; 0 when an output among them
    may be stale, so that the slave must compute the outputs first; -1 on an unknown or mistyped reference */
@@ -1098,13 +1082,14 @@ static int buffer_is_current(ShimComponent *s, const char *function, const fmi2V
     return current;
 }
 
-#define FAST_GET(name, type_code, ctype, convert)                                                          \
-    FMI2_Export fmi2Status name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, ctype value[])  \
+#define FAST_GET(shim_name, real, type_code, ctype, convert)                                               \
+    fmi2Status shim_name(void *c, const char *function, const fmi2ValueReference vr[], size_t nvr,          \
+                         ctype value[])                                                                    \
     {                                                                                                      \
-        REQUIRE(c, #name, LEGAL_GET);                                                                      \
-        if (!FAST(c)) FORWARD(c, real_##name(S(c)->inner, vr, nvr, value));                                \
+        BEGIN(c);                                                                                          \
+        if (!FAST(c)) FORWARD(c, real(S(c)->inner, vr, nvr, value));                                       \
         ShimComponent *s = S(c);                                                                           \
-        const int current = buffer_is_current(s, #name, vr, nvr, type_code);                               \
+        const int current = buffer_is_current(s, function, vr, nvr, type_code);                            \
         if (current < 0) return fmi2Error;                                                                 \
         if (!current) {                                                                                    \
             s->error_logged = 0;                                                                           \
@@ -1117,15 +1102,16 @@ static int buffer_is_current(ShimComponent *s, const char *function, const fmi2V
 #define AS_REAL(x) (x)
 #define AS_INTEGER(x) ((fmi2Integer)(x))
 #define AS_BOOLEAN(x) ((x) != 0.0 ? fmi2True : fmi2False)
-FAST_GET(fmi2GetReal, TYPE_REAL, fmi2Real, AS_REAL)
-FAST_GET(fmi2GetInteger, TYPE_INTEGER, fmi2Integer, AS_INTEGER)
-FAST_GET(fmi2GetBoolean, TYPE_BOOLEAN, fmi2Boolean, AS_BOOLEAN)
+FAST_GET(shim_get_real, real_fmi2GetReal, TYPE_REAL, fmi2Real, AS_REAL)
+FAST_GET(shim_get_integer, real_fmi2GetInteger, TYPE_INTEGER, fmi2Integer, AS_INTEGER)
+FAST_GET(shim_get_boolean, real_fmi2GetBoolean, TYPE_BOOLEAN, fmi2Boolean, AS_BOOLEAN)
 
 /* The FMUs have no String variable (variables[] holds Reals, Integers and Booleans): every value reference
    of a String call is refused here.  Forwarded, pythonfmu raised through its export layer (fmi2Fatal; found by
    tests/fuzz/fmi_fuzz.c). */
-static fmi2Status no_strings(fmi2Component c, const char *function, const fmi2ValueReference vr[], size_t nvr)
+fmi2Status shim_no_strings(void *c, const char *function, const fmi2ValueReference vr[], size_t nvr)
 {
+    BEGIN(c);
     if (nvr == 0) return fmi2OK;
     if (!vr) {
         shim_error(S(c), "%s: vr is NULL", function);
@@ -1137,19 +1123,6 @@ static fmi2Status no_strings(fmi2Component c, const char *function, const fmi2Va
     else
         shim_error(S(c), "%s: unknown value reference %u (this FMU has no String variable)", function, vr[0]);
     return fmi2Error;
-}
-FMI2_Export fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
-{
-    REQUIRE(c, "fmi2GetString", LEGAL_GET);
-    (void)value;
-    return no_strings(c, "fmi2GetString", vr, nvr);
-}
-FMI2_Export fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                     const fmi2String value[])
-{
-    REQUIRE(c, "fmi2SetString", LEGAL_SET);
-    (void)value;
-    return no_strings(c, "fmi2SetString", vr, nvr);
 }
 
 /* ---- serialized FMU states: untrusted input ------------------------------------------------------------
@@ -1211,9 +1184,8 @@ static int json_depth(const unsigned char *p, size_t n)
 }
 
 /* 1 when the serialized state `b` of `size` bytes must be refused, with the reason logged */
-static int state_bytes_refused(ShimComponent *s, const unsigned char *b, size_t size)
+static int state_bytes_refused(ShimComponent *s, const char *fn, const unsigned char *b, size_t size)
 {
-    static const char *fn = "fmi2DeSerializeFMUstate";
     if (!b || size < STATE_HEADER_BYTES) {
         shim_error(s, "%s: %zu bytes, shorter than the %d-byte header of a serialized state", fn, b ? size : 0,
                    STATE_HEADER_BYTES);
@@ -1297,19 +1269,18 @@ static fmi2Status new_state(ShimComponent *s, fmi2Status st, fmi2FMUstate *state
     return fmi2Error;
 }
 
-FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
+fmi2Status shim_get_fmu_state(void *c, const char *function, fmi2FMUstate *state)
 {
-    REQUIRE(c, "fmi2GetFMUstate", LEGAL_FMU_STATE);
+    BEGIN(c);
     ShimComponent *s = S(c);
     keep_thread_state();
-    s->error_logged = 0;
     if (!state) {
-        shim_error(s, "fmi2GetFMUstate: state is NULL");
+        shim_error(s, "%s: state is NULL", function);
         return fmi2Error;
     }
     /* FMI 2.0 lets a host pass a state back to be updated in place; pythonfmu always makes a new one */
     if (*state) {
-        const long i = live_state(s, "fmi2GetFMUstate", *state);
+        const long i = live_state(s, function, *state);
         if (i < 0) return fmi2Error;
         real_fmi2FreeFMUstate(s->inner, state);
         s->states[i] = s->states[--s->n_states];
@@ -1317,58 +1288,55 @@ FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
     }
     return new_state(s, checked(s, real_fmi2GetFMUstate(s->inner, state)), state);
 }
-FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
+fmi2Status shim_set_fmu_state(void *c, const char *function, fmi2FMUstate state)
 {
-    REQUIRE(c, "fmi2SetFMUstate", LEGAL_FMU_STATE);
+    BEGIN(c);
     ShimComponent *s = S(c);
     keep_thread_state();
-    s->error_logged = 0;
-    if (live_state(s, "fmi2SetFMUstate", state) < 0) return fmi2Error;
+    if (live_state(s, function, state) < 0) return fmi2Error;
     /* the slave restores the buffer, mode included; without a buffer the state is taken as step complete */
     fmi2Status st = checked(s, real_fmi2SetFMUstate(s->inner, state));
     if (st <= fmi2Warning && !(s->values && s->attached)) set_state(s, STATE_STEP_COMPLETE);
     return st;
 }
-FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
+fmi2Status shim_free_fmu_state(void *c, const char *function, fmi2FMUstate *state)
 {
-    REQUIRE(c, "fmi2FreeFMUstate", LEGAL_FMU_STATE);
+    BEGIN(c);
     ShimComponent *s = S(c);
     keep_thread_state();
-    s->error_logged = 0;
     if (!state || !*state) return fmi2OK; /* nothing to free */
-    const long i = live_state(s, "fmi2FreeFMUstate", *state);
+    const long i = live_state(s, function, *state);
     if (i < 0) return fmi2Error;
     s->states[i] = s->states[--s->n_states];
     return checked(s, real_fmi2FreeFMUstate(s->inner, state));
 }
-FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
+fmi2Status shim_serialized_fmu_state_size(void *c, const char *function, fmi2FMUstate state, size_t *size)
 {
-    REQUIRE(c, "fmi2SerializedFMUstateSize", LEGAL_FMU_STATE);
+    BEGIN(c);
     ShimComponent *s = S(c);
     keep_thread_state();
-    s->error_logged = 0;
-    if (live_state(s, "fmi2SerializedFMUstateSize", state) < 0) return fmi2Error;
+    if (live_state(s, function, state) < 0) return fmi2Error;
     size_t inner = 0;
     if (!size) {
-        shim_error(s, "fmi2SerializedFMUstateSize: size is NULL");
+        shim_error(s, "%s: size is NULL", function);
         return fmi2Error;
     }
     const fmi2Status st = checked(s, real_fmi2SerializedFMUstateSize(s->inner, state, &inner));
     if (st <= fmi2Warning) *size = STATE_HEADER_BYTES + inner;
     return st;
 }
-FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
+fmi2Status shim_serialize_fmu_state(void *c, const char *function, fmi2FMUstate state, fmi2Byte bytes[],
+                                    size_t size)
 {
-    REQUIRE(c, "fmi2SerializeFMUstate", LEGAL_FMU_STATE);
+    BEGIN(c);
     ShimComponent *s = S(c);
     keep_thread_state();
-    s->error_logged = 0;
-    if (live_state(s, "fmi2SerializeFMUstate", state) < 0) return fmi2Error;
+    if (live_state(s, function, state) < 0) return fmi2Error;
     size_t inner = 0;
     fmi2Status st = checked(s, real_fmi2SerializedFMUstateSize(s->inner, state, &inner));
     if (st > fmi2Warning) return st;
     if (!bytes || size < STATE_HEADER_BYTES + inner) {
-        shim_error(s, "fmi2SerializeFMUstate: %zu bytes given; the state needs %zu (fmi2SerializedFMUstateSize)",
+        shim_error(s, "%s: %zu bytes given; the state needs %zu (the serialized state's size)", function,
                    bytes ? size : 0, STATE_HEADER_BYTES + inner);
         return fmi2Error;
     }
@@ -1384,19 +1352,18 @@ FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state
     memcpy(h + 40, s->guid, strnlen(s->guid, STATE_GUID_BYTES));
     return st;
 }
-FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
-                                               fmi2FMUstate *state)
+fmi2Status shim_deserialize_fmu_state(void *c, const char *function, const fmi2Byte bytes[], size_t size,
+                                      fmi2FMUstate *state)
 {
-    REQUIRE(c, "fmi2DeSerializeFMUstate", LEGAL_FMU_STATE);
+    BEGIN(c);
     ShimComponent *s = S(c);
     keep_thread_state();
-    s->error_logged = 0;
     const unsigned char *b = (const unsigned char *)bytes;
     if (!state) {
-        shim_error(s, "fmi2DeSerializeFMUstate: state is NULL");
+        shim_error(s, "%s: state is NULL", function);
         return fmi2Error;
     }
-    if (state_bytes_refused(s, b, size)) return fmi2Error;
+    if (state_bytes_refused(s, function, b, size)) return fmi2Error;
     /* the slave checks the content (fmi/slave.py check_state_bytes) before pythonfmu decodes it, which would
        raise through its export layer on anything it cannot decode (fmi2Fatal) */
     if (s->py_check_state &&
@@ -1406,29 +1373,10 @@ FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b
     return new_state(s, checked(s, real_fmi2DeSerializeFMUstate(s->inner, bytes + STATE_HEADER_BYTES,
                                                                 size - STATE_HEADER_BYTES, state)), state);
 }
-FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[],
-                                                    size_t nUnknown, const fmi2ValueReference vKnown[],
-                                                    size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[])
+fmi2Status shim_do_step(void *c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                        fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
-    (void)vUnknown, (void)nUnknown, (void)vKnown, (void)nKnown, (void)dvKnown, (void)dvUnknown;
-    return unsupported(c, "fmi2GetDirectionalDerivative");
-}
-FMI2_Export fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                                   const fmi2Integer order[], const fmi2Real value[])
-{
-    (void)vr, (void)nvr, (void)order, (void)value;
-    return unsupported(c, "fmi2SetRealInputDerivatives");
-}
-FMI2_Export fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                                    const fmi2Integer order[], fmi2Real value[])
-{
-    (void)vr, (void)nvr, (void)order, (void)value;
-    return unsupported(c, "fmi2GetRealOutputDerivatives");
-}
-FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
-                                  fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
-{
-    REQUIRE(c, "fmi2DoStep", LEGAL_fmi2DoStep);
+    BEGIN(c);
     if (FAST(c) && S(c)->py_step) {
         /* the slave refuses a step at the wrong time or of a bad size (state unchanged) and reports a failure of
            the model by setting its mode to error */
@@ -1439,19 +1387,17 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunication
     FORWARD(c, real_fmi2DoStep(S(c)->inner, currentCommunicationPoint, communicationStepSize,
                                noSetFMUStatePriorToCurrentPoint));
 }
-FMI2_Export fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }
-
-#define STATUS_QUERY(name, type)                                                                        \
-    FMI2_Export fmi2Status name(fmi2Component c, const fmi2StatusKind s, type *value)                  \
+/* FMI 2.0's status queries, answered by pythonfmu */
+#define STATUS_QUERY(shim_name, real, type)                                                             \
+    fmi2Status shim_name(void *c, const fmi2StatusKind s, type *value)                                 \
     {                                                                                                  \
-        REQUIRE(c, #name, LEGAL_STATUS);                                                               \
-        FORWARD(c, real_##name(S(c)->inner, s, value));                                                \
+        FORWARD(c, real(S(c)->inner, s, value));                                                       \
     }
-STATUS_QUERY(fmi2GetStatus, fmi2Status)
-STATUS_QUERY(fmi2GetRealStatus, fmi2Real)
-STATUS_QUERY(fmi2GetIntegerStatus, fmi2Integer)
-STATUS_QUERY(fmi2GetBooleanStatus, fmi2Boolean)
-STATUS_QUERY(fmi2GetStringStatus, fmi2String)
+STATUS_QUERY(shim_get_status, real_fmi2GetStatus, fmi2Status)
+STATUS_QUERY(shim_get_real_status, real_fmi2GetRealStatus, fmi2Real)
+STATUS_QUERY(shim_get_integer_status, real_fmi2GetIntegerStatus, fmi2Integer)
+STATUS_QUERY(shim_get_boolean_status, real_fmi2GetBooleanStatus, fmi2Boolean)
+STATUS_QUERY(shim_get_string_status, real_fmi2GetStringStatus, fmi2String)
 
 /* ---- for the FMI 3.0 function table (shim.h) -------------------------------------------------------------- */
 int shim_state(void *c) { return c ? state_of(S(c)) : STATE_ERROR; }
