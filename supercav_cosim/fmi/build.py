@@ -9,10 +9,13 @@ An FMU is built by pythonfmu from its slave and then completed:
   two FMUs, FMUs of different builds, and a host that has ``supercav_cosim`` imported itself never share
   module objects (a package shared by name would keep the search path of the first FMU loaded, which a host
   may already have deleted);
-* ``binaries/linux64/<id>.so`` is the native shim (``native/fmu_shim.c``) that makes libpython available to any
-  host and forwards to pythonfmu's export library, which sits beside it as ``<id>-pythonfmu.so``;
-  ``resources/python.cfg`` names the interpreter the shim loads;
-* modelDescription.xml is completed from the block's declarations (:mod:`.model_description`).
+* ``binaries/linux64/<id>.so`` (FMI 3.0: ``binaries/x86_64-linux/``) is the native runtime
+  (``native/fmu_shim.c``) that makes libpython available to any host and forwards to pythonfmu's export
+  library, which sits beside it as ``<id>-pythonfmu.so``, linked with the version's function table
+  (``native/fmi2_functions.c``, ``native/fmi3_functions.c``); ``resources/python.cfg`` names the interpreter
+  the runtime loads;
+* modelDescription.xml is completed from the block's declarations (:mod:`.model_description`), or for FMI 3.0
+  written from them (:mod:`.model_description3`).
 """
 from __future__ import annotations
 
