@@ -141,8 +141,9 @@ def test_fmpy_simulates_each_fmu_as_its_fmi2_twin(fmus, fmus3, model):
 def test_run_with_fmi3_gives_the_fmi2_csv_bytes(fmus, fmus3, master, tmp_path):
     folders = {}
     for version, built in ((2, fmus), (3, fmus3)):
-        folders[version] = run_scenario(FAULTS, tmp_path / str(version), fmu_dir=Path(built[MODELS[0]]).parent,
-                                        master=master, fmi_version=version)
+        # 10 s: the faults (from 5 s) and their recovery
+        folders[version] = run_scenario(FAULTS, tmp_path / str(version), overrides=["simulation.stop=10"],
+                                        fmu_dir=Path(built[MODELS[0]]).parent, master=master, fmi_version=version)
     for law in ("ftc", "backstepping"):
         assert (folders[3] / f"{law}.csv").read_bytes() == (folders[2] / f"{law}.csv").read_bytes(), law
 
