@@ -1,11 +1,13 @@
-"""Low-level FMU access for the tests: an fmpy FMU2Slave with a logger that records messages."""
+"""Low-level FMU access for the tests: an fmpy FMU2Slave (FMU3Slave) with a logger that records messages."""
 from __future__ import annotations
 
+import ctypes
 import shutil
 import tempfile
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+from fmpy.fmi3 import FMU3Slave
 
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR
 from supercav_cosim.loop_description import LOOP
@@ -16,6 +18,7 @@ BLOCKS = {c.model: c.block for c in LOOP.components}
 MODELS = list(BLOCKS)
 #: the FMI versions the FMUs are built for (conftest.py ``fmus_of``), which a test of FMU behaviour runs over
 FMI_VERSIONS = (2, 3)
+FMI3_OK, FMI3_WARNING, FMI3_DISCARD, FMI3_ERROR, FMI3_FATAL = range(5)
 
 
 class Instance:
@@ -61,6 +64,65 @@ class Instance:
 
     def errors(self):
         return [m for s, c, m in self.log if s >= FMI2_ERROR]
+
+    def free(self):
+        self.fmu.freeInstance()
+        if self.own_dir:
+            shutil.rmtree(self.dir, ignore_errors=True)
+
+
+class Instance3:
+    """One instance of an FMI 3.0 FMU through FMPy's FMU3Slave; ``log`` collects (status, category, message)."""
+
+    def __init__(self, path, name="instance", event_mode=False, early_return=False, unzip_dir=None):
+        self.md = read_model_description(str(path))
+        self.own_dir = unzip_dir is None
+        self.dir = unzip_dir or extract(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.log: list[tuple[int, str, str]] = []
+        self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+
+        def record(env, status, category, message):
+            self.log.append((status, category.decode(), message.decode()))
+
+        self.fmu.instantiate(eventModeUsed=event_mode, earlyReturnAllowed=early_return, logMessage=record)
+        self.c = self.fmu.component
+
+    def raw(self, function, *args):
+        """The FMU's own function, its status returned (fmpy's wrappers raise)."""
+        return getattr(self.fmu.dll, function)(self.c, *args)
+
+    def errors(self):
+        return [m for s, _, m in self.log if s >= FMI3_ERROR]
+
+    def set(self, **values):
+        for name, v in values.items():
+            vr = [self.vr[name.replace("__", ".")]]
+            if isinstance(v, bool):
+                self.fmu.setBoolean(vr, [v])
+            elif isinstance(v, int):
+                self.fmu.setInt32(vr, [v])
+            else:
+                self.fmu.setFloat64(vr, [float(v)])
+
+    def initialize(self, **params):
+        self.fmu.enterInitializationMode(startTime=0.0)
+        self.set(**params)
+        self.fmu.exitInitializationMode()
+
+    def get_status(self, name):
+        """(status, value) of the Float64 ``name``."""
+        v = (ctypes.c_double * 1)()
+        return self.raw("fmi3GetFloat64", (ctypes.c_uint * 1)(self.vr[name]), ctypes.c_size_t(1), v,
+                        ctypes.c_size_t(1)), v[0]
+
+    def step(self, t, h):
+        """fmi3DoStep: (status, eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime)."""
+        flags, last = [ctypes.c_bool() for _ in range(3)], ctypes.c_double()
+        status = self.raw("fmi3DoStep", ctypes.c_double(t), ctypes.c_double(h), ctypes.c_bool(True),
+                          *map(ctypes.byref, flags), ctypes.byref(last))
+        return (status, *(f.value for f in flags), last.value)
 
     def free(self):
         self.fmu.freeInstance()

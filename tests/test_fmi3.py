@@ -7,7 +7,6 @@ The behaviours the two versions share (no Python on the machine, threads, memory
 over both in test_runtime.py, test_threads.py and test_hardening.py."""
 import ctypes
 import re
-import shutil
 import zipfile
 from xml.etree import ElementTree as ET
 from pathlib import Path
@@ -16,79 +15,18 @@ import fmpy
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description, simulate_fmu
-from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
-from fmi_helpers import BLOCKS, MODELS
+from fmi_helpers import BLOCKS, FMI3_ERROR, FMI3_OK, MODELS, Instance3
 from supercav_cosim.build import write_system_files
 from supercav_cosim.fmi.build import has_fault_windows
 from supercav_cosim.run import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
-FMI3_OK, FMI3_WARNING, FMI3_DISCARD, FMI3_ERROR, FMI3_FATAL = range(5)
 #: every function of the FMI 3.0 standard: the function types of its header
 STANDARD = sorted(set(re.findall(r"\b(fmi3\w+)TYPE\b",
                                  (Path(fmpy.__file__).parent / "c-code" / "fmi3FunctionTypes.h").read_text())))
-
-
-class Instance3:
-    """One instance of an FMI 3.0 FMU through FMPy's FMU3Slave; ``log`` collects (status, category, message)."""
-
-    def __init__(self, path, name="instance", event_mode=False, early_return=False, unzip_dir=None):
-        self.md = read_model_description(str(path))
-        self.own_dir = unzip_dir is None
-        self.dir = unzip_dir or extract(str(path))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.log: list[tuple[int, str, str]] = []
-        self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-
-        def record(env, status, category, message):
-            self.log.append((status, category.decode(), message.decode()))
-
-        self.fmu.instantiate(eventModeUsed=event_mode, earlyReturnAllowed=early_return, logMessage=record)
-        self.c = self.fmu.component
-
-    def raw(self, function, *args):
-        """The FMU's own function, its status returned (fmpy's wrappers raise)."""
-        return getattr(self.fmu.dll, function)(self.c, *args)
-
-    def errors(self):
-        return [m for s, _, m in self.log if s >= FMI3_ERROR]
-
-    def set(self, **values):
-        for name, v in values.items():
-            vr = [self.vr[name.replace("__", ".")]]
-            if isinstance(v, bool):
-                self.fmu.setBoolean(vr, [v])
-            elif isinstance(v, int):
-                self.fmu.setInt32(vr, [v])
-            else:
-                self.fmu.setFloat64(vr, [float(v)])
-
-    def initialize(self, **params):
-        self.fmu.enterInitializationMode(startTime=0.0)
-        self.set(**params)
-        self.fmu.exitInitializationMode()
-
-    def get_status(self, name):
-        """(status, value) of the Float64 ``name``."""
-        v = (ctypes.c_double * 1)()
-        return self.raw("fmi3GetFloat64", (ctypes.c_uint * 1)(self.vr[name]), ctypes.c_size_t(1), v,
-                        ctypes.c_size_t(1)), v[0]
-
-    def step(self, t, h):
-        """fmi3DoStep: (status, eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime)."""
-        flags, last = [ctypes.c_bool() for _ in range(3)], ctypes.c_double()
-        status = self.raw("fmi3DoStep", ctypes.c_double(t), ctypes.c_double(h), ctypes.c_bool(True),
-                          *map(ctypes.byref, flags), ctypes.byref(last))
-        return (status, *(f.value for f in flags), last.value)
-
-    def free(self):
-        self.fmu.freeInstance()
-        if self.own_dir:
-            shutil.rmtree(self.dir, ignore_errors=True)
 
 
 # ---- the build ------------------------------------------------------------------------------------------

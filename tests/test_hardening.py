@@ -11,8 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmpy import extract, read_model_description
 
-from fmi_helpers import FMI_VERSIONS, MODELS, Instance
+from fmi_helpers import FMI_VERSIONS, MODELS, Instance, Instance3
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
 from supercav_cosim.loop import Diverged, simulate
 from supercav_cosim.scenario import load_scenario
@@ -219,6 +220,54 @@ def test_instantiate_and_free_in_a_loop_keeps_memory_flat(fmus_of, tmp_path, mod
     assert r.returncode == 0, r.stderr[-2000:]
     growth = int(r.stdout.split()[-1])
     assert growth <= 2000 * 1024, f"{growth / 2000:.0f} bytes a cycle"
+
+
+@pytest.mark.parametrize("version", FMI_VERSIONS)
+@pytest.mark.parametrize("folder", ["a b", "ü#x", "a%41b"])
+def test_an_fmu_in_a_folder_whose_uri_must_be_encoded_instantiates(fmus_of, version, folder, tmp_path):
+    """fmpy hands an FMI 2.0 FMU its resources as a percent-encoded URI (file:///.../%C3%BC%23x/resources);
+    pythonfmu's export library decodes only %20, did not find its slave module and dereferenced a NULL class
+    (a segmentation fault of the host, found while testing FMI 3.0; every folder here crashed it but "a b").
+    The runtime now decodes the URI itself (FMI 3.0 passes a plain path)."""
+    path = fmus_of[version]["SupercavitatingVehicle"]
+    unzipped = extract(str(path), str(tmp_path / folder))
+    inst = (Instance if version == 2 else Instance3)(path, unzip_dir=unzipped)
+    if version == 2:
+        inst.initialize()
+        inst.fmu.doStep(0.0, 1e-3)
+    else:
+        inst.initialize()
+        assert inst.step(0.0, 1e-3)[0] == FMI2_OK
+    inst.free()
+
+
+@pytest.mark.parametrize("version", FMI_VERSIONS)
+def test_an_fmu_in_a_folder_named_with_percent_20_is_refused_with_a_message(fmus_of, version, tmp_path):
+    """A literal "%20" in the folder's name: pythonfmu would read it as a space, whatever it is given, so the
+    runtime refuses the instantiation, says why, and the host goes on (it crashed before)."""
+    path = fmus_of[version]["SupercavitatingVehicle"]
+    unzipped = extract(str(path), str(tmp_path / "a%20b"))
+    md = read_model_description(str(path))
+    logged = []
+    if version == 2:
+        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName="x")
+        logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message: logged.append(message.decode()))
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger, callbacks.allocateMemory, callbacks.freeMemory = (
+            logger, defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory)
+        with pytest.raises(Exception, match="Failed to instantiate"):
+            fmu.instantiate(callbacks=callbacks)
+    else:
+        from fmpy.fmi3 import FMU3Slave
+        fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName="x")
+        with pytest.raises(Exception, match="Failed to instantiate"):
+            fmu.instantiate(logMessage=lambda env, status, category, message: logged.append(message.decode()))
+    # an FMI 2.0 message is a format string ('%' doubled), which fmpy passes on unformatted
+    said = [m.replace("%%", "%") if version == 2 else m for m in logged]
+    assert any('has "%20" in its name' in m and "unzip the FMU elsewhere" in m for m in said), logged
 
 
 # ---------------------------------------------------------------------------------------------

@@ -188,14 +188,12 @@ FMI3_Export fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fm
         free(i);
         return NULL;
     }
-    /* the runtime takes a resource location URI (FMI 2.0); FMI 3.0 gives a path, with a trailing '/' */
-    char location[4096];
-    snprintf(location, sizeof location, "file://%s", resourcePath ? resourcePath : "");
+    /* the runtime takes FMI 3.0's resourcePath as the path it is (FMI 2.0's location is a URI) */
     i->callbacks.logger = bridge_logger;
     i->callbacks.allocateMemory = allocate;
     i->callbacks.freeMemory = free;
     i->callbacks.componentEnvironment = i;
-    i->inner = shim_instantiate(instanceName, instantiationToken, location, &i->callbacks, visible ? fmi2True : fmi2False,
+    i->inner = shim_instantiate(instanceName, instantiationToken, resourcePath, &i->callbacks, visible ? fmi2True : fmi2False,
                                 loggingOn ? fmi2True : fmi2False);
     if (!i->inner) {
         free(i->name);

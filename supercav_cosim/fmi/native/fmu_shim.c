@@ -31,6 +31,7 @@
 #include <Python.h>
 
 #include <dlfcn.h>
+#include <errno.h>
 #include <limits.h>
 #include <math.h>
 #include <pthread.h>
@@ -713,6 +714,75 @@ static void destroy(ShimComponent *s)
     free(s);
 }
 
+/* The resources folder of a resource location: a "file:" URI (FMI 2.0: file:///path or file://localhost/path,
+ * percent-encoded; a host may encode any byte, as fmpy's Path.as_uri() does spaces, '#', '%' and non-ASCII
+ * bytes) decoded into a path, or a plain path (FMI 3.0's resourcePath) taken as it is.  1 with the path in
+ * `out`, or 0 with the reason in `why`.  pythonfmu 0.7 reads the location itself, decoding only "%20", and
+ * dereferences a NULL class when the slave module is not found there: it is given the path found here, checked
+ * to hold the slave module, and never one it would read as another (a literal "%20" in the path). */
+static int hex_digit(char c) { return c >= '0' && c <= '9' ? c - '0' : c >= 'a' && c <= 'f' ? c - 'a' + 10
+                                      : c >= 'A' && c <= 'F' ? c - 'A' + 10 : -1; }
+
+static int resources_folder(const char *location, char *out, size_t n, char *why, size_t why_n)
+{
+    if (!location || !*location) {
+        snprintf(why, why_n, "no resource location given");
+        return 0;
+    }
+    size_t j = 0;
+    if (strncmp(location, "file:", 5) == 0) {
+        const char *p = location + 5;
+        if (strncmp(p, "//localhost/", 12) == 0) p += 11;
+        else if (strncmp(p, "///", 3) == 0) p += 2;
+        else if (strncmp(p, "//", 2) == 0) {
+            snprintf(why, why_n, "resource location %s: a file URI of another host", location);
+            return 0;
+        }
+        for (; *p && j + 1 < n; ++p) {
+            if (*p == '%' && hex_digit(p[1]) >= 0 && hex_digit(p[2]) >= 0) {
+                out[j++] = (char)(16 * hex_digit(p[1]) + hex_digit(p[2]));
+                p += 2;
+            } else {
+                out[j++] = *p;
+            }
+        }
+        out[j] = '\0';
+    } else {
+        snprintf(out, n, "%s", location);
+        j = strlen(out);
+    }
+    while (j > 1 && out[j - 1] == '/') out[--j] = '\0';
+    if (strstr(out, "%20")) {
+        snprintf(why, why_n, "the FMU's folder %s has \"%%20\" in its name, which pythonfmu's export library reads "
+                 "as a space: unzip the FMU elsewhere", out);
+        return 0;
+    }
+    char module[PATH_MAX + 32];
+    snprintf(module, sizeof module, "%s/slavemodule.txt", out);
+    FILE *f = fopen(module, "r");
+    if (!f) {
+        snprintf(why, why_n, "resource location %s: no FMU resources at %s (%s)", location, out, strerror(errno));
+        return 0;
+    }
+    fclose(f);
+    return 1;
+}
+
+/* why an instantiation is refused, to the host's logger as shim_logger passes messages: the text, '%' doubled,
+   no variadic arguments (a host that cannot read them, as fmpy's, gets the text too) */
+static void refuse_instance(const fmi2CallbackFunctions *functions, fmi2String instanceName, const char *why)
+{
+    char escaped[2 * (PATH_MAX + 256)];
+    size_t j = 0;
+    for (size_t i = 0; why[i] && j + 2 < sizeof escaped; ++i) {
+        if (why[i] == '%') escaped[j++] = '%';
+        escaped[j++] = why[i];
+    }
+    escaped[j] = '\0';
+    functions->logger(functions->componentEnvironment, instanceName ? instanceName : "", fmi2Error, "logStatusError",
+                      escaped);
+}
+
 /* a new instance for the host's callbacks (its logger is required), or NULL with the reason logged; the
    runtime loads the interpreter and pythonfmu's library on the first */
 void *shim_instantiate(fmi2String instanceName, fmi2String fmuGUID, fmi2String fmuResourceLocation,
@@ -721,12 +791,16 @@ void *shim_instantiate(fmi2String instanceName, fmi2String fmuGUID, fmi2String f
     const fmi2Type fmuType = fmi2CoSimulation;
     if (!functions || !functions->logger) return NULL;
     if (!load_real_library()) {
-        functions->logger(functions->componentEnvironment, instanceName ? instanceName : "", fmi2Error,
-                          "logStatusError", "%s", load_error);
+        refuse_instance(functions, instanceName, load_error);
+        return NULL;
+    }
+    char resources[PATH_MAX], why[PATH_MAX + 256];
+    if (!resources_folder(fmuResourceLocation, resources, sizeof resources, why, sizeof why)) {
+        refuse_instance(functions, instanceName, why);
         return NULL;
     }
     keep_thread_state();
-    ShimComponent *s = take_from_pool(fmuType, fmuGUID, fmuResourceLocation);
+    ShimComponent *s = take_from_pool(fmuType, fmuGUID, resources);
     if (s) {
         adopt(s, instanceName, functions, loggingOn);
         s->attached = 0;
@@ -750,13 +824,12 @@ void *shim_instantiate(fmi2String instanceName, fmi2String fmuGUID, fmi2String f
     s->wrapped.componentEnvironment = s;
     s->fmu_type = (int)fmuType;
     s->guid = strdup(fmuGUID ? fmuGUID : "");
-    s->resource_location = strdup(fmuResourceLocation ? fmuResourceLocation : "");
+    s->resource_location = strdup(resources);
     if (n_variables) s->values = (double *)calloc(BUFFER_SLOTS, sizeof(double));
     /* the slave always logs to the shim, which filters by category; while it is constructed it may take the
        value buffer */
     attaching = s;
-    s->inner = real_fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &s->wrapped, visible,
-                                    fmi2True);
+    s->inner = real_fmi2Instantiate(instanceName, fmuType, fmuGUID, resources, &s->wrapped, visible, fmi2True);
     attaching = NULL;
     if (!s->inner) {
         destroy(s);

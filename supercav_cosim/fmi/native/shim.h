@@ -25,6 +25,7 @@ enum { SHIM_INSTANTIATED, SHIM_INITIALIZATION, SHIM_STEP_COMPLETE, SHIM_ERROR, S
                      SHIM_IN(SHIM_ERROR) | SHIM_IN(SHIM_TERMINATED))
 
 /* ---- instances and their life cycle ---- */
+/* resourceLocation: a "file:" URI (FMI 2.0's, percent-decoded here) or a plain path (FMI 3.0's resourcePath) */
 SHIM_INTERNAL void *shim_instantiate(fmi2String instanceName, fmi2String guid, fmi2String resourceLocation,
                                      const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                                      fmi2Boolean loggingOn);
