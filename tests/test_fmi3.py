@@ -378,3 +378,21 @@ def test_ecos_runs_the_fmi3_ssp_as_the_master(fmus3):
         z.append(sim.get_real("plant::z"))
     sim.terminate()
     assert np.max(np.abs(np.asarray(z) - reference["plant.z"][1:])) <= 1e-9
+
+
+def test_a_checkpoint_of_the_fmi3_loop_resumes_to_the_uninterrupted_bytes(fmus, fmus3, tmp_path):
+    """run --checkpoint / --resume with the FMI 3.0 FMUs (their serialized states through fmi3SerializeFMUState):
+    the resumed run writes the whole run's CSV bytes; the checkpoint is refused by the FMI 2.0 loop, whose FMUs
+    are other builds (other GUIDs)."""
+    from supercav_cosim.cosim.checkpoint import CheckpointError
+    folder2, folder3 = (Path(f[MODELS[0]]).parent for f in (fmus, fmus3))
+    over = ["simulation.stop=8"]
+    ck = tmp_path / "ck.zip"
+    whole = run_scenario(FAULTS, tmp_path / "whole", overrides=over, fmu_dir=folder3, fmi_version=3,
+                         checkpoint=(ck, 6.5))
+    resumed = run_scenario(FAULTS, tmp_path / "resumed", overrides=over, fmu_dir=folder3, fmi_version=3, resume=ck)
+    for law in ("ftc", "backstepping"):
+        assert (resumed / f"{law}.csv").read_bytes() == (whole / f"{law}.csv").read_bytes(), law
+    with pytest.raises(CheckpointError, match="another build"):
+        run_scenario(FAULTS, tmp_path / "fmi2", overrides=over, fmu_dir=folder2, fmi_version=2, resume=ck)
+    assert not (tmp_path / "fmi2").exists()

@@ -85,11 +85,9 @@ def _extracted(fmu: Path) -> str:
 class _Instance:
     """An instantiated component with its value references and buffers resolved once."""
 
-    def __init__(self, comp: Component, messages: list, md=None):
-        if not Path(comp.fmu).is_file():
-            raise CosimError(f"{comp.name}: no such FMU {comp.fmu}")
+    def __init__(self, comp: Component, messages: list, md):
         self.name = comp.name
-        self.md = md if md is not None else read_model_description(str(comp.fmu))
+        self.md = md
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.dir = _extracted(Path(comp.fmu))
         self._instantiate(comp, messages)
@@ -272,7 +270,7 @@ class _Instance3(_Instance):
     Booleans are read into a buffer of C bools and copied into the same int buffers as FMI 2.0's."""
 
     STEP_FUNCTIONS = ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3GetBoolean", "fmi3DoStep")
-    REAL_TYPES = ("Float64", "Float32")
+    REAL_TYPES = ("Float64",)
     SETTERS = {"Float64": ("fmi3SetFloat64", ctypes.c_double, float),
                "Int32": ("fmi3SetInt32", ctypes.c_int32, int), "Boolean": ("fmi3SetBoolean", ctypes.c_bool, bool),
                "String": ("fmi3SetString", ctypes.c_char_p, lambda v: str(v).encode())}
@@ -362,7 +360,7 @@ _FMI3_TRUE = ctypes.c_bool(True)
 
 
 def _instance(comp: Component, messages: list) -> _Instance:
-    """The instance of ``comp``, of the class for its FMU's FMI version."""
+    """The instance of ``comp``, of the class for its FMU's FMI version (its modelDescription's)."""
     if not Path(comp.fmu).is_file():
         raise CosimError(f"{comp.name}: no such FMU {comp.fmu}")
     md = read_model_description(str(comp.fmu))

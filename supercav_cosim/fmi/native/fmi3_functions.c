@@ -335,6 +335,13 @@ FMI3_Export fmi3Status fmi3Reset(fmi3Instance instance)
 /* ---- values ---------------------------------------------------------------------------------------------- */
 #define SMALL 64
 
+static void free_split(const fmi3ValueReference vr[], fmi3ValueReference *rest, size_t *at,
+                       const fmi3ValueReference *small_vr, const size_t *small_at)
+{
+    if (rest != vr && rest != small_vr) free(rest);
+    if (at && at != small_at) free(at);
+}
+
 /* the value references of a call without "time" (n of them, in `rest`, which may be the caller's own array),
    and where "time" was asked for (positions in `at`, count in *n_time) */
 static int split_time(Instance *i, const char *function, const fmi3ValueReference vr[], size_t nvr,
@@ -363,6 +370,7 @@ static int split_time(Instance *i, const char *function, const fmi3ValueReferenc
     *rest = nvr <= SMALL ? small_vr : (fmi3ValueReference *)malloc(nvr * sizeof **rest);
     *at = nvr <= SMALL ? small_at : (size_t *)malloc(nvr * sizeof **at);
     if (!*rest || !*at) {
+        free_split(vr, *rest, *at, small_vr, small_at);
         log_error(i, "%s: out of memory", function);
         return 0;
     }
@@ -373,13 +381,6 @@ static int split_time(Instance *i, const char *function, const fmi3ValueReferenc
     }
     *n_rest = r;
     return 1;
-}
-
-static void free_split(const fmi3ValueReference vr[], fmi3ValueReference *rest, size_t *at,
-                       const fmi3ValueReference *small_vr, const size_t *small_at)
-{
-    if (rest != vr && rest != small_vr) free(rest);
-    if (at && at != small_at) free(at);
 }
 
 FMI3_Export fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
