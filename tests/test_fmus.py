@@ -13,7 +13,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from fmi_helpers import BLOCKS, MODELS, Instance
+from fmi_helpers import BLOCKS, FMI_VERSIONS, MODELS, Instance
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
 from supercav_cosim.fmus import fmus_are_current
 from supercav_cosim.loop import simulate
@@ -161,15 +161,17 @@ def test_stock_export_library_alone_fails_in_a_c_host(fmus, c_host):
     assert "undefined symbol: _Py" in r.stdout
 
 
-def test_plant_runs_in_a_c_host(fmus, c_host):
+@pytest.mark.parametrize("version", FMI_VERSIONS)
+def test_plant_runs_in_a_c_host(fmus_of, version, c_host):
     """Steps in a process with no Python and no PYTHON* variables; the plant imports math, an extension module
     of this interpreter (lib-dynload), so the libpython the shim loads is visible to extension modules too."""
+    fmus = fmus_of[version]
     vr = {v.name: v.valueReference for v in read_model_description(str(fmus["SupercavitatingVehicle"])).modelVariables}
     r, _ = run_c_host(c_host, fmus["SupercavitatingVehicle"], "instantiate", "p", "set", vr["theta0"], -0.0174533,
                       "set", vr["w0"], 3.0, "set", vr["q0"], 0.0174533, "init", 0, "set", vr["delta_f"], 0.1, "set", vr["delta_c"], -0.03,
                       "step", 50, 0.01, *sum((["get", vr[n]] for n in ("z", "theta", "w", "q")), []), "free")
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "dlopen ok" in r.stdout and "step 0" in r.stdout
+    assert f"dlopen ok fmi{version}" in r.stdout and "step 0" in r.stdout
     x = (0.0, -0.0174533, 3.0, 0.0174533)
     for _ in range(50):
         x = rk4_step(x, 0.1, -0.03, 0.01, 1, VehicleParams(), "paper")
@@ -184,7 +186,9 @@ def test_plant_runs_in_a_c_host(fmus, c_host):
      ["delta_f_cmd", "delta_c_cmd", "rho_hat_1", "epsilon"]),
     ("ActuatorFaultInjector", {"delta_f_cmd": 0.2, "delta_c_cmd": -0.1}, ["delta_f", "delta_c", "g_f"]),
 ])
-def test_controller_and_faults_run_in_a_c_host(fmus, c_host, model, inputs, outputs):
+@pytest.mark.parametrize("version", FMI_VERSIONS)
+def test_controller_and_faults_run_in_a_c_host(fmus_of, version, c_host, model, inputs, outputs):
+    fmus = fmus_of[version]
     vr = {v.name: v.valueReference for v in read_model_description(str(fmus[model])).modelVariables}
     cmds = ["instantiate", "a", "init", 0]
     for n, v in inputs.items():
@@ -198,12 +202,14 @@ def test_controller_and_faults_run_in_a_c_host(fmus, c_host, model, inputs, outp
         assert got[vr["delta_f"]][1] == 0.2
 
 
-def test_nan_input_in_a_c_host_is_an_error_that_is_logged(fmus, c_host):
+@pytest.mark.parametrize("version", FMI_VERSIONS)
+def test_nan_input_in_a_c_host_is_an_error_that_is_logged(fmus_of, version, c_host):
+    fmus = fmus_of[version]
     vr = {v.name: v.valueReference for v in read_model_description(str(fmus["SupercavitatingVehicle"])).modelVariables}
     r, _ = run_c_host(c_host, fmus["SupercavitatingVehicle"], "instantiate", "p", "init", 0, "set", vr["delta_f"],
                       "nan", "set", vr["delta_c"], "inf", "step", 1, 0.01, "free")
     assert r.returncode == 0
-    assert f"set {vr['delta_f']} 3" in r.stdout and f"set {vr['delta_c']} 3" in r.stdout  # fmi2Error
+    assert f"set {vr['delta_f']} 3" in r.stdout and f"set {vr['delta_c']} 3" in r.stdout  # fmi2Error, fmi3Error
     assert "log 3 logStatusError input delta_f = nan" in r.stdout
     assert "step 0" in r.stdout and "free" in r.stdout  # the instance goes on with the previous inputs
 

@@ -21,6 +21,7 @@
 
 #include "fmi3Functions.h"
 #include "../c_host/sanitizer_hooks.h"
+#include "fuzz_input.h"
 
 #define FUNCTIONS(X)                                                                                          \
     X(fmi3InstantiateCoSimulation) X(fmi3FreeInstance) X(fmi3EnterInitializationMode)                        \
@@ -69,39 +70,6 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
     snprintf(token, sizeof token, "%s", id);
     snprintf(resources, sizeof resources, "%s/resources/", dir);
     return 0;
-}
-
-typedef struct {
-    const uint8_t *p;
-    size_t n;
-} Input;
-
-static uint8_t byte(Input *in)
-{
-    if (!in->n) return 0;
-    --in->n;
-    return *in->p++;
-}
-
-static const double SPECIALS[] = {0.0, -0.0, 1e-3, 1.0, -1.0, 0.5, 20.0, NAN, INFINITY, -INFINITY, 1e308, -1e308,
-                                  4.9e-324, 2.2250738585072014e-308, 0.05, 0.1};
-
-static double real(Input *in)
-{
-    const uint8_t how = byte(in);
-    if (how < 192) return SPECIALS[how % (sizeof SPECIALS / sizeof *SPECIALS)];
-    uint64_t bits = 0;
-    for (int i = 0; i < 8; ++i) bits |= (uint64_t)byte(in) << (8 * i);
-    double x;
-    memcpy(&x, &bits, sizeof x);
-    return x;
-}
-
-/* a value reference: of a variable (0 .. 63 covers every FMU's, "time" included), or far out */
-static fmi3ValueReference vref(Input *in)
-{
-    const uint8_t b = byte(in);
-    return b < 250 ? (fmi3ValueReference)(b % 64) : (fmi3ValueReference)(0xFFFFFFF0u + b % 16);
 }
 
 static void check(fmi3Status status, const char *function)

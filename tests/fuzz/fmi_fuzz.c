@@ -20,6 +20,7 @@
 
 #include "fmi2Functions.h"
 #include "../c_host/sanitizer_hooks.h"
+#include "fuzz_input.h"
 
 #define FUNCTIONS(X)                                                                                          \
     X(fmi2Instantiate) X(fmi2FreeInstance) X(fmi2SetupExperiment) X(fmi2EnterInitializationMode)            \
@@ -70,39 +71,6 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
     snprintf(guid, sizeof guid, "%s", id);
     snprintf(uri, sizeof uri, "file://%s/resources", dir);
     return 0;
-}
-
-/* the input, read from the front; past its end every read gives zeros */
-typedef struct {
-    const uint8_t *p;
-    size_t n;
-} Input;
-
-static uint8_t byte(Input *in)
-{
-    if (!in->n) return 0;
-    --in->n;
-    return *in->p++;
-}
-
-static const double SPECIALS[] = {0.0, -0.0, 1e-3, 1.0, -1.0, 0.5, 20.0, NAN, INFINITY, -INFINITY, 1e308, -1e308,
-                                  4.9e-324, 2.2250738585072014e-308, 1e-300, 1e9};
-
-static double real(Input *in)
-{
-    const uint8_t how = byte(in);
-    if (how < 192) return SPECIALS[how % (sizeof SPECIALS / sizeof *SPECIALS)];
-    uint64_t bits = 0;
-    for (int i = 0; i < 8; ++i) bits |= (uint64_t)byte(in) << (8 * i);
-    double x;
-    memcpy(&x, &bits, sizeof x);
-    return x;
-}
-
-static fmi2ValueReference vref(Input *in)
-{
-    const uint8_t b = byte(in);
-    return b < 250 ? (fmi2ValueReference)(b % 64) : (fmi2ValueReference)(0xFFFFFFF0u + b % 16);
 }
 
 static void check(fmi2Status status, const char *function)
