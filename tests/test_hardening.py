@@ -270,6 +270,36 @@ def test_an_fmu_in_a_folder_named_with_percent_20_is_refused_with_a_message(fmus
     assert any('has "%20" in its name' in m and "unzip the FMU elsewhere" in m for m in said), logged
 
 
+@pytest.mark.parametrize("version", FMI_VERSIONS)
+def test_an_instantiation_with_another_builds_guid_is_refused_with_a_message(fmus_of, version, tmp_path):
+    """The GUID (FMI 3.0: the instantiation token) says which modelDescription.xml the host read; one of another
+    build is refused, as the Reference-FMUs refuse theirs (pythonfmu does not check it: the FMU ran)."""
+    path = fmus_of[version]["SensorFaultInjector"]
+    unzipped = extract(str(path), str(tmp_path / "fmu"))
+    md = read_model_description(str(path))
+    logged = []
+    if version == 2:
+        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+        fmu = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=unzipped,
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+        logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message: logged.append(message.decode()))
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger, callbacks.allocateMemory, callbacks.freeMemory = (
+            logger, defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory)
+        with pytest.raises(Exception, match="Failed to instantiate"):
+            fmu.instantiate(callbacks=callbacks)
+    else:
+        from fmpy.fmi3 import FMU3Slave
+        fmu = FMU3Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=unzipped,
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+        with pytest.raises(Exception, match="Failed to instantiate"):
+            fmu.instantiate(logMessage=lambda env, status, category, message: logged.append(message.decode()))
+    assert any(f"is not this FMU's, {md.guid}" in m for m in logged), logged
+    # the right one still instantiates
+    inst = (Instance if version == 2 else Instance3)(path, unzip_dir=unzipped)
+    inst.free()
+
+
 # ---------------------------------------------------------------------------------------------
 # Atomic results
 # ---------------------------------------------------------------------------------------------

@@ -156,17 +156,18 @@ def compile_shim(dest: Path, real_library: str, fmi_version: int = 2) -> None:
         raise BuildError(f"compiling {' and '.join(sources)} failed: {' '.join(e.stderr.split())}") from None
 
 
-def variable_table(model_description: bytes, block: type) -> str:
+def variable_table(model_description: bytes, block: type, guid: str | None = None) -> str:
     """resources/variables.tsv, the native shim's table of the FMU's variables: per value reference, in order,
     its type, causality, whether it is an output with direct feedthrough, and the checks of its values
     (``min_exclusive``, ``allow_inf``, min, max; ``-`` for no bound), and for the onset or end of a fault window
     (``X.onset``, ``X.end`` beside a Boolean ``X.enabled``) the value reference of its ``enabled`` flag, else
-    -1 (the FMI 3.0 FMUs' events), from the block's declarations."""
+    -1 (the FMI 3.0 FMUs' events), from the block's declarations; with ``guid``, first the FMU's GUID (FMI 3.0:
+    instantiation token), which the runtime checks at instantiation."""
     from xml.etree import ElementTree as ET
 
     specs = {s.name: s for s in block.PARAMETERS + block.INPUTS + block.OUTPUTS}
     rows = ["# supercav-cosim variable table 2: vr type causality feedthrough min_exclusive allow_inf min max event name",
-            f"sampled {int(block.SAMPLED)}"]
+            f"sampled {int(block.SAMPLED)}"] + ([f"guid {guid}"] if guid else [])
     variables = sorted(ET.fromstring(model_description).iter("ScalarVariable"), key=lambda v: int(v.get("valueReference")))
     vrs = {sv.get("name"): int(sv.get("valueReference")) for sv in variables}
     for expected, sv in enumerate(variables):
@@ -326,7 +327,7 @@ def _write_fmu(raw: Path, partial: Path, model: str, block: type, tool: str, run
             if name == "modelDescription.xml":
                 data = complete_model_description(data, block, tool, needs_execution_tool=runtime == "system",
                                                   guid=guid)
-                table = variable_table(data, block)
+                table = variable_table(data, block, guid)
                 zout.writestr("resources/variables.tsv", table)
                 if fmi_version == 3:
                     data = _fmi3_description(data, block, model, guid, runtime)

@@ -89,6 +89,7 @@ typedef struct {
 static Variable *variables = NULL;
 static size_t n_variables = 0;
 static int block_sampled = 0; /* the block holds its outputs over a step */
+static char built_guid[128] = ""; /* the FMU's GUID (FMI 3.0: instantiation token), from the table; "" = not checked */
 
 typedef struct {
     fmi2Component inner;
@@ -225,7 +226,7 @@ static void read_config(const char *key, const char *env, char *out, size_t n)
     }
 }
 
-/* resources/variables.tsv: "sampled 0|1", then per value reference, in order:
+/* resources/variables.tsv: "sampled 0|1", "guid GUID", then per value reference, in order:
  * vr type causality feedthrough min_exclusive allow_inf min max event name (tab-separated; "-" = no bound;
  * event: the value reference of the "enabled" flag of the fault window whose onset or end this is, or -1) */
 static void load_variables(void)
@@ -241,6 +242,11 @@ static void load_variables(void)
         if (line[0] == '#') continue;
         if (strncmp(line, "sampled ", 8) == 0) {
             block_sampled = atoi(line + 8);
+            continue;
+        }
+        if (strncmp(line, "guid ", 5) == 0) {
+            snprintf(built_guid, sizeof built_guid, "%s", line + 5);
+            built_guid[strcspn(built_guid, "\r\n")] = '\0';
             continue;
         }
         unsigned vr;
@@ -795,6 +801,13 @@ void *shim_instantiate(fmi2String instanceName, fmi2String fmuGUID, fmi2String f
         return NULL;
     }
     char resources[PATH_MAX], why[PATH_MAX + 256];
+    if (*built_guid && strcmp(fmuGUID ? fmuGUID : "", built_guid) != 0) {
+        /* as the Reference-FMUs check theirs: a modelDescription.xml of another build than these binaries */
+        snprintf(why, sizeof why, "the GUID (FMI 3.0: instantiation token) given, %.100s, is not this FMU's, %s: the "
+                 "modelDescription.xml it came from is of another build", fmuGUID ? fmuGUID : "NULL", built_guid);
+        refuse_instance(functions, instanceName, why);
+        return NULL;
+    }
     if (!resources_folder(fmuResourceLocation, resources, sizeof resources, why, sizeof why)) {
         refuse_instance(functions, instanceName, why);
         return NULL;
