@@ -38,6 +38,7 @@ from . import runtime as runtimes
 from .errors import BuildError
 from .model_description import complete_model_description
 from .model_description3 import model_description3
+from .slave import AUTHOR, LICENSE, LOG_CATEGORIES, PLATFORMS, VERSION
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 MODEL_DIR = PACKAGE_DIR / "model"
@@ -46,9 +47,10 @@ NATIVE_DIR = Path(__file__).resolve().parent / "native"
 SHIM_SOURCE = NATIVE_DIR / "fmu_shim.c"
 #: the function table and state machine of each FMI version, linked with the runtime into the FMU's binary
 FUNCTION_TABLES = {2: NATIVE_DIR / "fmi2_functions.c", 3: NATIVE_DIR / "fmi3_functions.c"}
-#: the FMI versions an FMU can be built for, and each one's platform folder for Linux x86-64
+#: the FMI versions an FMU can be built for, and each one's platform folder for Linux x86-64 (the slave's, which
+#: finds the runtime there)
 FMI_VERSIONS = (2, 3)
-PLATFORM_FOLDERS = {2: "linux64", 3: "x86_64-linux"}
+PLATFORM_FOLDERS = dict(zip(FMI_VERSIONS, PLATFORMS))
 #: what runs inside an FMU besides model/: the package markers and the slave base
 RUNTIME_FILES = ["__init__.py", "fmi/__init__.py", "fmi/slave.py"]
 #: the build's own code: a change to it changes what an FMU contains
@@ -202,7 +204,6 @@ def _fmi3_description(fmi2_description: bytes, block: type, model: str, guid: st
     log categories and default experiment, the block's declarations (:func:`.model_description3`)."""
     from xml.etree import ElementTree as ET
 
-    from .slave import AUTHOR, LICENSE, LOG_CATEGORIES, VERSION
     root = ET.fromstring(fmi2_description)
     ex = root.find("DefaultExperiment")
     experiment = tuple(float(ex.get(k)) for k in ("startTime", "stopTime", "stepSize"))

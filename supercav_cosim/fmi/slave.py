@@ -55,7 +55,7 @@ LOG_CATEGORIES = {
 #: relative tolerance on fmi2DoStep's currentCommunicationPoint against the FMU's time: a host's clock that
 #: adds h each step, or converts integer nanoseconds, differs from the FMU's t + h by a few ulps
 TIME_RELATIVE_TOLERANCE = 1e-9
-#: the platform folders of the shim: FMI 2.0's, FMI 3.0's
+#: the platform folders of the FMU's runtime: FMI 2.0's, FMI 3.0's (fmi/build.py builds into them)
 PLATFORMS = ("linux64", "x86_64-linux")
 #: the instance's modes, by the code stored in the buffer's mode slot: the FMI states of the shim's state machine
 #: (fmi/native/fmu_shim.c STATE_*; keep the two in step).  "error": the model failed; only gets, FMU state,
