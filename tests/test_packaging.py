@@ -11,6 +11,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from fmpy import read_model_description
 
 from supercav_cosim.catalog import shipped
 from supercav_cosim.loop_description import LOOP
@@ -71,6 +72,27 @@ def test_the_wheel_carries_the_slaves_the_scenarios_and_the_native_sources(insta
         assert f"supercav_cosim/fmi/native/{native}" in names, native
     assert "supercav_cosim/cosim/native/stepper.c" in names   # the C master compiles it on first use
     assert not any(n.startswith(("build/", "results/", "tests/")) for n in names)
+
+
+def test_one_version_string(installed, fmus):
+    """supercav_cosim/__init__.py's __version__ is the only one: the installed distribution's, the FMUs' and the
+    generation tool's come from it, and pyproject.toml declares the version dynamic."""
+    try:
+        import tomllib
+    except ImportError:   # Python 3.10 (a dependency there)
+        import tomli as tomllib
+
+    import supercav_cosim
+    from supercav_cosim.fmi import slave
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    assert "version" not in project and "version" in project["dynamic"]
+    python = installed[0]
+    r = _run([python, "-c", "import importlib.metadata as m; print(m.version('supercav-cosim'))"], installed[2])
+    assert r.stdout.strip() == supercav_cosim.__version__ == slave.VERSION, r.stderr
+    md = read_model_description(str(fmus["SupercavitatingVehicle"]))
+    assert md.version == supercav_cosim.__version__ and f"supercav-cosim {supercav_cosim.__version__}" in md.generationTool
+    assert sum(p.read_text(encoding="utf-8").count(f'"{supercav_cosim.__version__}"')
+               for p in (ROOT / "supercav_cosim").rglob("*.py")) == 1   # the literal appears once
 
 
 @pytest.fixture(scope="module")

@@ -38,12 +38,14 @@ from typing import Any
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
+from .. import __version__
 from ..model.blocks import Block
 from ..model.specs import EnvelopeError, ParameterError, ParameterSpec, SignalSpec
 
 AUTHOR = "supercav-cosim"
 LICENSE = "MIT"
-VERSION = "0.1.0"
+#: the package's version (supercav_cosim/__init__.py, vendored into the FMU with this module): its one source
+VERSION = __version__
 
 LOG_CATEGORIES = {
     "logStatusWarning": "Messages with status warning",
