@@ -6,14 +6,15 @@ from fmpy import read_model_description
 
 from fmi_helpers import BLOCKS, MODELS
 from supercav_cosim.fmi.model_description3 import model_description3
-from supercav_cosim.fmi.slave import AUTHOR, LICENSE, LOG_CATEGORIES, VERSION
+from supercav_cosim import __version__
+from supercav_cosim.fmi.slave import AUTHOR, LICENSE, LOG_CATEGORIES
 
 TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 
 
 def _fmi3(model, tmp_path, **kw):
     xml = model_description3(BLOCKS[model], model, "{6e3b4f4c-0000-4000-8000-000000000000}", "a test",
-                             "supercav-cosim", VERSION, AUTHOR, LICENSE, LOG_CATEGORIES, (0.0, 20.0, 1e-3), **kw)
+                             "supercav-cosim", __version__, AUTHOR, LICENSE, LOG_CATEGORIES, (0.0, 20.0, 1e-3), **kw)
     path = tmp_path / "modelDescription.xml"
     path.write_bytes(xml)
     return path

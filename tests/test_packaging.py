@@ -74,23 +74,24 @@ def test_the_wheel_carries_the_slaves_the_scenarios_and_the_native_sources(insta
     assert not any(n.startswith(("build/", "results/", "tests/")) for n in names)
 
 
-def test_one_version_string(installed, fmus):
+def test_one_version_string(installed, fmus, fmus3):
     """supercav_cosim/__init__.py's __version__ is the only one: the installed distribution's, the FMUs' and the
-    generation tool's come from it, and pyproject.toml declares the version dynamic."""
+    generation tool's come from it (the build writes it; the slave, vendored into the FMUs, has none), and
+    pyproject.toml declares the version dynamic."""
     try:
         import tomllib
     except ImportError:   # Python 3.10 (a dependency there)
         import tomli as tomllib
 
     import supercav_cosim
-    from supercav_cosim.fmi import slave
     project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
     assert "version" not in project and "version" in project["dynamic"]
     python = installed[0]
     r = _run([python, "-c", "import importlib.metadata as m; print(m.version('supercav-cosim'))"], installed[2])
-    assert r.stdout.strip() == supercav_cosim.__version__ == slave.VERSION, r.stderr
+    assert r.stdout.strip() == supercav_cosim.__version__, r.stderr
     md = read_model_description(str(fmus["SupercavitatingVehicle"]))
-    assert md.version == supercav_cosim.__version__ and f"supercav-cosim {supercav_cosim.__version__}" in md.generationTool
+    assert md.version == supercav_cosim.__version__ == read_model_description(str(fmus3["SupercavitatingVehicle"])).version
+    assert md.version and f"supercav-cosim {supercav_cosim.__version__}" in md.generationTool
     assert sum(p.read_text(encoding="utf-8").count(f'"{supercav_cosim.__version__}"')
                for p in (ROOT / "supercav_cosim").rglob("*.py")) == 1   # the literal appears once
 

@@ -559,13 +559,18 @@ def _step_in_python(order, grid, coupling, record, reads, bools, ticker, interru
         return Trajectory(["time"] + record, data)
 
     continuous = [i for i in order if not i.sampled]
-    step_fn = _gauss_seidel_step if coupling == "gauss-seidel" else _jacobi_step
+    if coupling == "gauss-seidel":
+        def step_fn(t, h):
+            _gauss_seidel_step(order, t, h)
+    else:
+        def step_fn(t, h):
+            _jacobi_step(order, continuous, t, h)
     loop_start = _time.perf_counter()
     for k in range(len(grid) - 1):
         t = grid[k]
         h = grid[k + 1] - t
         try:
-            step_fn(order, continuous, ctypes.c_double(t), ctypes.c_double(h))
+            step_fn(ctypes.c_double(t), ctypes.c_double(h))
         except FmiCallError as e:
             def rows_to_k(k=k):
                 store_row()
@@ -741,7 +746,7 @@ class _HeldInterrupt:
         return False
 
 
-def _gauss_seidel_step(order, continuous, t, h):
+def _gauss_seidel_step(order, t, h):
     # in order: inputs from the latest outputs, then the step.  A continuous component is read before its
     # step (its value at t, feedthrough included) for the record, and after it for the components downstream;
     # a sampled one is read after its step (the value it holds from t).

@@ -38,7 +38,7 @@ from . import runtime as runtimes
 from .errors import BuildError
 from .model_description import complete_model_description
 from .model_description3 import model_description3
-from .slave import AUTHOR, LICENSE, LOG_CATEGORIES, PLATFORMS, VERSION
+from .slave import AUTHOR, LICENSE, LOG_CATEGORIES, PLATFORMS
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 MODEL_DIR = PACKAGE_DIR / "model"
@@ -208,7 +208,7 @@ def _fmi3_description(fmi2_description: bytes, block: type, model: str, guid: st
     ex = root.find("DefaultExperiment")
     experiment = tuple(float(ex.get(k)) for k in ("startTime", "stopTime", "stepSize"))
     return model_description3(block, model, guid, root.get("description", ""), root.get("generationTool"),
-                              VERSION, AUTHOR, LICENSE, LOG_CATEGORIES, experiment,
+                              __version__, AUTHOR, LICENSE, LOG_CATEGORIES, experiment,
                               has_event_mode=has_fault_windows(block), needs_execution_tool=runtime == "system")
 
 
@@ -327,7 +327,7 @@ def _write_fmu(raw: Path, partial: Path, model: str, block: type, tool: str, run
             data = zin.read(name)
             if name == "modelDescription.xml":
                 data = complete_model_description(data, block, tool, needs_execution_tool=runtime == "system",
-                                                  guid=guid)
+                                                  guid=guid, version=__version__)
                 table = variable_table(data, block, guid)
                 zout.writestr("resources/variables.tsv", table)
                 if fmi_version == 3:

@@ -56,7 +56,8 @@ def output_dependencies(block: type[Block], key: dict[str, int]) -> list[tuple[s
 
 
 def complete_model_description(xml: bytes, block: type[Block], generation_tool: str,
-                               needs_execution_tool: bool = False, guid: str | None = None) -> bytes:
+                               needs_execution_tool: bool = False, guid: str | None = None,
+                               version: str | None = None) -> bytes:
     """pythonfmu's modelDescription.xml with units, bounds, initial, dependencies, InitialUnknowns and the
     capabilities added, from the declarations of ``block``.
 
@@ -72,6 +73,8 @@ def complete_model_description(xml: bytes, block: type[Block], generation_tool: 
         True when the FMU runs on an interpreter the target must have (``--runtime system``).
     guid : str, optional
         The FMU's GUID, in place of pythonfmu's (a random one per build).
+    version : str, optional
+        The FMU's ``version`` attribute: the package's (supercav_cosim.__version__, its one source).
 
     Returns
     -------
@@ -82,6 +85,8 @@ def complete_model_description(xml: bytes, block: type[Block], generation_tool: 
     root.set("generationTool", generation_tool)
     if guid is not None:
         root.set("guid", guid)
+    if version is not None:
+        root.set("version", version)
     root.set("copyright", "supercav-cosim contributors")
     cs = root.find("CoSimulation")
     for k, v in {"needsExecutionTool": "true" if needs_execution_tool else "false", "canHandleVariableCommunicationStepSize": "true",

@@ -38,14 +38,11 @@ from typing import Any
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
-from .. import __version__
 from ..model.blocks import Block
 from ..model.specs import EnvelopeError, ParameterError, ParameterSpec, SignalSpec
 
 AUTHOR = "supercav-cosim"
 LICENSE = "MIT"
-#: the package's version (supercav_cosim/__init__.py, vendored into the FMU with this module): its one source
-VERSION = __version__
 
 LOG_CATEGORIES = {
     "logStatusWarning": "Messages with status warning",
@@ -132,7 +129,6 @@ class BlockSlave(Fmi2Slave):
     log_categories = LOG_CATEGORIES
     author = AUTHOR
     license = LICENSE
-    version = VERSION
     #: the paper's experiments: 20 s at h = 1 ms
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0, step_size=1e-3)
 

@@ -276,20 +276,20 @@ def advance_adaptation(rho_hat: tuple[float, float], e2: tuple[float, float], t:
     epsilon(s); one classical RK4 step (the update is linear and slow next to 1/h)."""
     r0, r1 = rho_hat
     la = gains.lam
-    a0, a1 = la * abs(e2[0]), la * abs(e2[1])
     eps0 = adaptive_gain(t, gains, t_start)
     eps_half = adaptive_gain(t + 0.5 * h, gains, t_start)
     eps1 = adaptive_gain(t + h, gains, t_start)
-    # rho' = a - eps(s) rho: stages of RK4 with the exact eps at s = t, t + h/2, t + h.
-    k1 = (a0 - eps0 * r0, a1 - eps0 * r1)
-    k2 = (a0 - eps_half * (r0 + 0.5 * h * k1[0]), a1 - eps_half * (r1 + 0.5 * h * k1[1]))
-    k3 = (a0 - eps_half * (r0 + 0.5 * h * k2[0]), a1 - eps_half * (r1 + 0.5 * h * k2[1]))
-    k4 = (a0 - eps1 * (r0 + h * k3[0]), a1 - eps1 * (r1 + h * k3[1]))
+    # the stages of RK4 on (32) with the exact eps at s = t, t + h/2, t + h
+    k1 = adaptive_update_rate((r0, r1), e2, eps0, la)
+    k2 = adaptive_update_rate((r0 + 0.5 * h * k1[0], r1 + 0.5 * h * k1[1]), e2, eps_half, la)
+    k3 = adaptive_update_rate((r0 + 0.5 * h * k2[0], r1 + 0.5 * h * k2[1]), e2, eps_half, la)
+    k4 = adaptive_update_rate((r0 + h * k3[0], r1 + h * k3[1]), e2, eps1, la)
     s = h / 6.0
     return (r0 + s * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]), r1 + s * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]))
 
 
 def lyapunov_v1(sample: ControlSample) -> float:
-    """V1 = 1/2 e1'e1 + 1/2 e2'e2  (Eq 26)."""
+    """V1 = 1/2 e1'e1 + 1/2 e2'e2  (Eq 26), the Lyapunov function of Theorem 1: the paper's stability argument as
+    an analysis of a run; no law uses it (tests/test_control.py checks Theorem 1 with it)."""
     e1, e2 = sample.e1, sample.e2
     return 0.5 * (e1[0] ** 2 + e1[1] ** 2 + e2[0] ** 2 + e2[1] ** 2)
