@@ -3,8 +3,8 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-SCENARIOS = ROOT / "scenarios"
+from paths import ROOT, SCENARIOS  # noqa: F401 - SCENARIOS for the tests that import it from here
+
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
+from paths import ROOT
 from supercav_cosim.campaign import CampaignError, case_id, cases, load_campaign, run_campaign, wilson
 
-ROOT = Path(__file__).resolve().parents[1]
 BASE = ROOT / "scenarios" / "paper_step_faults.toml"
 SMALL = f'''description = "a small grid"
 scenario = "{BASE}"

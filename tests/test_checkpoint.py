@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
+from paths import ROOT
 from supercav_cosim.cosim.checkpoint import Checkpoint, read_file, write_file
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _run(tmp, fmus, *args):

@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from paths import ROOT
 from supercav_cosim.cosim.master import run_system
 from supercav_cosim.cosim.system import Component, Connection, CosimError, System
 from supercav_cosim.loop import COLUMNS, loop_system, simulate
@@ -14,7 +15,6 @@ from supercav_cosim.model.vehicle import VehicleParams
 from supercav_cosim.results import read_csv
 from supercav_cosim.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
 

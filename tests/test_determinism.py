@@ -5,9 +5,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+from paths import ROOT
 from supercav_cosim.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 
 

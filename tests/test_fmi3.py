@@ -17,12 +17,12 @@ import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
+from paths import ROOT
 from fmi_helpers import BLOCKS, FMI3_ERROR, FMI3_OK, MODELS, Instance3
 from supercav_cosim.build import write_system_files
 from supercav_cosim.fmi.build import has_fault_windows
 from supercav_cosim.run import run_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
 #: every function of the FMI 3.0 standard: the function types of its header
 STANDARD = sorted(set(re.findall(r"\b(fmi3\w+)TYPE\b",

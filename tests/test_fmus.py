@@ -13,6 +13,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
+from paths import ROOT
 from fmi_helpers import BLOCKS, FMI_VERSIONS, MODELS, Instance
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
 from supercav_cosim.fmus import fmus_are_current
@@ -21,7 +22,6 @@ from supercav_cosim.model.plant import rk4_step
 from supercav_cosim.model.vehicle import VehicleParams
 from supercav_cosim.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("model", MODELS)

@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 
+from paths import ROOT
 from fmi_helpers import FMI_VERSIONS, MODELS, Instance, Instance3
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
 from supercav_cosim.loop import Diverged, simulate
 from supercav_cosim.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
 
 

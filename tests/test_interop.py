@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from paths import ROOT
 from supercav_cosim.build import write_system_files
 from supercav_cosim.cosim.master import run_system
 from supercav_cosim.cosim.ssp import read_ssp, validate_ssd
@@ -22,7 +23,6 @@ from supercav_cosim.loop import simulate
 from supercav_cosim.loop_description import LOOP
 from supercav_cosim.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
 STOP = 20.0
 H = 1e-3

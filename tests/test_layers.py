@@ -7,7 +7,9 @@ from pathlib import Path
 
 import pytest
 
-PACKAGE = Path(__file__).resolve().parents[1] / "supercav_cosim"
+from paths import ROOT
+
+PACKAGE = ROOT / "supercav_cosim"
 NAME = "supercav_cosim"
 
 
@@ -114,3 +116,10 @@ def test_the_fmu_runtime_needs_only_the_standard_library_and_pythonfmu():
             top = imp.split(".")[0]
             assert (top in sys.stdlib_module_names or top in ("__future__", "pythonfmu")
                     or (top == NAME and _layer(imp) in ("model", "fmi"))), f"{name} imports {imp}"
+
+
+def test_the_tests_take_the_repository_root_from_one_place():
+    """tests/paths.py defines ROOT; no other test module works it out again (issue 23)."""
+    again = [p.name for p in sorted((ROOT / "tests").rglob("*.py"))
+             if p.name != "paths.py" and "__file__).resolve().parents" in p.read_text(encoding="utf-8")]
+    assert again == []

@@ -3,11 +3,11 @@ import json
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from paths import ROOT
 from supercav_cosim import metrics, results
 from supercav_cosim.cosim.trajectory import Trajectory
 from supercav_cosim.loop import simulate
@@ -15,7 +15,6 @@ from supercav_cosim.metrics import recovery_time
 from supercav_cosim.results import read_csv, write_results
 from supercav_cosim.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
 REQUIRED = ["time", "plant.z", "plant.theta", "plant.w", "plant.q", "controller.delta_f_cmd",
             "controller.delta_c_cmd", "faults.delta_f", "faults.delta_c", "controller.rho_hat_1",

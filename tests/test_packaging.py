@@ -8,16 +8,15 @@ import shutil
 import subprocess
 import sys
 import zipfile
-from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
 
+from paths import ROOT
 from supercav_cosim.catalog import shipped
 from supercav_cosim.loop_description import LOOP
 from supercav_cosim.report import wrapped_title
 
-ROOT = Path(__file__).resolve().parents[1]
 MODELS = LOOP.models
 
 

@@ -12,13 +12,13 @@ from fmpy import extract, read_model_description
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from paths import ROOT
 from supercav_cosim import run
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
 from fmi_helpers import BLOCKS
 from supercav_cosim.loop_description import LOOP
 from supercav_cosim.model.blocks import ControllerBlock
 
-ROOT = Path(__file__).resolve().parents[1]
 settings.register_profile("suite", max_examples=40, deadline=None,
                           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 settings.register_profile("nightly", max_examples=800, deadline=None,

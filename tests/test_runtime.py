@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 
+from paths import ROOT
 from fmi_helpers import FMI_VERSIONS, MODELS
 from supercav_cosim.model.blocks import ControllerBlock, FaultBlock, PlantBlock, SensorBlock
 
-ROOT = Path(__file__).resolve().parents[1]
 #: per FMU: its block, parameters (Real, Integer, Boolean) and inputs set in the hosts, the outputs compared
 CASES = {
     "SupercavitatingVehicle": (PlantBlock, {"theta0": -0.0174533, "w0": 3.0, "q0": 0.0174533},

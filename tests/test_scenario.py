@@ -1,13 +1,12 @@
 """Scenario loading: every bad key or value is a one-line error naming the file, the key and the value."""
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
+from paths import ROOT
 from supercav_cosim.scenario import ScenarioError, load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 GOOD = """
 [simulation]
 stop = 1.0

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 
+from paths import ROOT
 from fmi_helpers import Instance
 from supercav_cosim.campaign import cases, load_campaign, overrides
 from supercav_cosim.loop import simulate
@@ -21,7 +22,6 @@ from supercav_cosim.model.sensors import SignalFaults, measured_value, standard_
 from supercav_cosim.model.faults import Oscillation, Window
 from supercav_cosim.scenario import ScenarioError, load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
 Z_BIAS = ["sensors.z.bias.enabled=true", "sensors.z.bias.onset=10.0", "sensors.z.bias.offset=0.1"]
 

@@ -7,14 +7,13 @@ import json
 import struct
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
+from paths import ROOT
 from fmi_helpers import MODELS, Instance
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
 
-ROOT = Path(__file__).resolve().parents[1]
 HEADER = 104   # fmu_shim.c STATE_HEADER_BYTES
 INPUTS = {"SupercavitatingVehicle": {"delta_f": 0.02, "delta_c": -0.01},
           "AdaptiveFTCController": {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02},

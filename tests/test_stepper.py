@@ -13,13 +13,13 @@ from types import SimpleNamespace
 
 import pytest
 
+from paths import ROOT
 from supercav_cosim.cosim import stepper
 from supercav_cosim.cosim.master import run_system
 from supercav_cosim.cosim.system import CosimError
 from supercav_cosim.loop import Diverged, simulate
 from supercav_cosim.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 
 

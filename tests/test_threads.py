@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 from fmpy import extract, read_model_description
 
+from paths import ROOT
 from fmi_helpers import FMI_VERSIONS, MODELS
 
-ROOT = Path(__file__).resolve().parents[1]
 INPUTS = {"SupercavitatingVehicle": {"delta_f": 0.02, "delta_c": -0.01},
           "AdaptiveFTCController": {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02},
           "ActuatorFaultInjector": {"delta_f_cmd": 0.5, "delta_c_cmd": -0.3},

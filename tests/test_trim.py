@@ -4,17 +4,16 @@ none, and the command line."""
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
+from paths import ROOT
 from supercav_cosim.model.plant import dive_plane_derivatives, planing_immersion
 from supercav_cosim.model.trim import level_trim, level_trims
 from supercav_cosim.model.vehicle import VehicleParams
 from supercav_cosim.scenario import load_scenario
 from supercav_cosim.trim import feasibility_map, feasible_ranges, lock_is_feasible
 
-ROOT = Path(__file__).resolve().parents[1]
 P = VehicleParams()
 
 
