@@ -120,6 +120,7 @@ def test_the_fmu_runtime_needs_only_the_standard_library_and_pythonfmu():
 
 def test_the_tests_take_the_repository_root_from_one_place():
     """tests/paths.py defines ROOT; no other test module works it out again (issue 23)."""
+    computed = "__file__" + ").resolve().parents"   # built here, so that this file does not hold it
     again = [p.name for p in sorted((ROOT / "tests").rglob("*.py"))
-             if p.name != "paths.py" and "__file__).resolve().parents" in p.read_text(encoding="utf-8")]
+             if p.name != "paths.py" and computed in p.read_text(encoding="utf-8")]
     assert again == []
