@@ -241,17 +241,13 @@ def test_an_fmu_in_a_folder_whose_uri_must_be_encoded_instantiates(fmus_of, vers
     inst.free()
 
 
-@pytest.mark.parametrize("version", FMI_VERSIONS)
-def test_an_fmu_in_a_folder_named_with_percent_20_is_refused_with_a_message(fmus_of, version, tmp_path):
-    """A literal "%20" in the folder's name: pythonfmu would read it as a space, whatever it is given, so the
-    runtime refuses the instantiation, says why, and the host goes on (it crashed before)."""
-    path = fmus_of[version]["SupercavitatingVehicle"]
-    unzipped = extract(str(path), str(tmp_path / "a%20b"))
-    md = read_model_description(str(path))
+def _refused_instantiation(md, guid: str, unzipped: str, version: int) -> list[str]:
+    """Instantiate the FMU unzipped in ``unzipped`` with ``guid`` through fmpy, which must fail; the messages it
+    logged (an FMI 2.0 message is a format string, '%' doubled, which fmpy passes on unformatted)."""
     logged = []
     if version == 2:
         from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+        fmu = FMU2Slave(guid=guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
                         instanceName="x")
         logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message: logged.append(message.decode()))
         callbacks = fmi2CallbackFunctions()
@@ -259,15 +255,24 @@ def test_an_fmu_in_a_folder_named_with_percent_20_is_refused_with_a_message(fmus
             logger, defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory)
         with pytest.raises(Exception, match="Failed to instantiate"):
             fmu.instantiate(callbacks=callbacks)
-    else:
-        from fmpy.fmi3 import FMU3Slave
-        fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
-                        instanceName="x")
-        with pytest.raises(Exception, match="Failed to instantiate"):
-            fmu.instantiate(logMessage=lambda env, status, category, message: logged.append(message.decode()))
-    # an FMI 2.0 message is a format string ('%' doubled), which fmpy passes on unformatted
-    said = [m.replace("%%", "%") if version == 2 else m for m in logged]
-    assert any('has "%20" in its name' in m and "unzip the FMU elsewhere" in m for m in said), logged
+        return [m.replace("%%", "%") for m in logged]
+    from fmpy.fmi3 import FMU3Slave
+    fmu = FMU3Slave(guid=guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="x")
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        fmu.instantiate(logMessage=lambda env, status, category, message: logged.append(message.decode()))
+    return logged
+
+
+@pytest.mark.parametrize("version", FMI_VERSIONS)
+def test_an_fmu_in_a_folder_named_with_percent_20_is_refused_with_a_message(fmus_of, version, tmp_path):
+    """A literal "%20" in the folder's name: pythonfmu would read it as a space, whatever it is given, so the
+    runtime refuses the instantiation, says why, and the host goes on (it crashed before)."""
+    path = fmus_of[version]["SupercavitatingVehicle"]
+    unzipped = extract(str(path), str(tmp_path / "a%20b"))
+    md = read_model_description(str(path))
+    logged = _refused_instantiation(md, md.guid, unzipped, version)
+    assert any('has "%20" in its name' in m and "unzip the FMU elsewhere" in m for m in logged), logged
 
 
 @pytest.mark.parametrize("version", FMI_VERSIONS)
@@ -277,23 +282,7 @@ def test_an_instantiation_with_another_builds_guid_is_refused_with_a_message(fmu
     path = fmus_of[version]["SensorFaultInjector"]
     unzipped = extract(str(path), str(tmp_path / "fmu"))
     md = read_model_description(str(path))
-    logged = []
-    if version == 2:
-        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
-        fmu = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=unzipped,
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
-        logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message: logged.append(message.decode()))
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger, callbacks.allocateMemory, callbacks.freeMemory = (
-            logger, defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory)
-        with pytest.raises(Exception, match="Failed to instantiate"):
-            fmu.instantiate(callbacks=callbacks)
-    else:
-        from fmpy.fmi3 import FMU3Slave
-        fmu = FMU3Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=unzipped,
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
-        with pytest.raises(Exception, match="Failed to instantiate"):
-            fmu.instantiate(logMessage=lambda env, status, category, message: logged.append(message.decode()))
+    logged = _refused_instantiation(md, "{00000000-0000-0000-0000-000000000000}", unzipped, version)
     assert any(f"is not this FMU's, {md.guid}" in m for m in logged), logged
     # the right one still instantiates
     inst = (Instance if version == 2 else Instance3)(path, unzip_dir=unzipped)

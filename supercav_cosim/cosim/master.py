@@ -212,6 +212,9 @@ class _Instance:
         self.c_arg = ctypes.c_void_p(self.c)
         self.n_in_arg, self.n_out_arg, self.n_bool_arg, self.n_ff_arg = (
             ctypes.c_size_t(n) for n in (self.n_in, self.n_out, self.n_bool, self.n_ff))
+        # what follows the values in each call (FMI 3.0's nValues; nothing in FMI 2.0)
+        self._in_counts, self._out_counts, self._bool_counts, self._ff_counts = (
+            self._value_count(n) for n in (self.n_in, self.n_out, self.n_bool, self.n_ff))
 
     def pull(self) -> None:
         """Copy the connected outputs (as last read) into the input buffer."""
@@ -221,19 +224,22 @@ class _Instance:
 
     def set_inputs(self) -> None:
         if self.n_in:
-            status = self._set(self.c_arg, self.in_vr, self.n_in_arg, self.in_val)
+            status = self._set(self.c_arg, self.in_vr, self.n_in_arg, self.in_val, *self._in_counts)
             if status != FMI2_OK:
-                check_status(status, self.name, "fmi2SetReal")
+                check_status(status, self.name, self.STEP_FUNCTIONS[0])
 
     def read_outputs(self) -> None:
         if self.n_out:
-            status = self._get(self.c_arg, self.out_vr, self.n_out_arg, self.out_val)
+            status = self._get(self.c_arg, self.out_vr, self.n_out_arg, self.out_val, *self._out_counts)
             if status != FMI2_OK:
-                check_status(status, self.name, "fmi2GetReal")
+                check_status(status, self.name, self.STEP_FUNCTIONS[1])
         if self.n_bool:
-            status = self._get_bool(self.c_arg, self.bool_vr, self.n_bool_arg, self.bool_val)
-            if status != FMI2_OK:
-                check_status(status, self.name, "fmi2GetBoolean")
+            self._read_booleans()
+
+    def _read_booleans(self) -> None:
+        status = self._get_bool(self.c_arg, self.bool_vr, self.n_bool_arg, self.bool_val)
+        if status != FMI2_OK:
+            check_status(status, self.name, self.STEP_FUNCTIONS[2])
 
     def record_latest(self) -> None:
         """Record the values last read (of a continuous component: after its previous step)."""
@@ -244,9 +250,9 @@ class _Instance:
         """Record the values at the start of the step (call after the inputs are set, before doStep)."""
         self.record_latest()
         if self.n_ff:
-            status = self._get(self.c_arg, self.ff_vr, self.n_ff_arg, self.ff_val)
+            status = self._get(self.c_arg, self.ff_vr, self.n_ff_arg, self.ff_val, *self._ff_counts)
             if status != FMI2_OK:
-                check_status(status, self.name, "fmi2GetReal")
+                check_status(status, self.name, self.STEP_FUNCTIONS[1])
             rec, val = self.rec_val, self.ff_val
             for j, i in enumerate(self.ff_pos):
                 rec[i] = val[j]
@@ -266,8 +272,9 @@ _FMI2_TRUE = ctypes.c_int(1)
 
 
 class _Instance3(_Instance):
-    """An FMI 3.0 co-simulation component: the calls of :class:`_Instance` through FMI 3.0's functions.  Its
-    Booleans are read into a buffer of C bools and copied into the same int buffers as FMI 2.0's."""
+    """An FMI 3.0 co-simulation component: the calls of :class:`_Instance` through FMI 3.0's functions (with
+    their counts of values).  Its Booleans are read into a buffer of C bools and copied into the same int buffers
+    as FMI 2.0's; its step has FMI 3.0's results."""
 
     STEP_FUNCTIONS = ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3GetBoolean", "fmi3DoStep")
     REAL_TYPES = ("Float64",)
@@ -320,33 +327,12 @@ class _Instance3(_Instance):
         self.step_flags = (ctypes.c_bool * 3)()   # eventHandlingNeeded, terminateSimulation, earlyReturn
         self.last_time = ctypes.c_double()
 
-    def set_inputs(self) -> None:
-        if self.n_in:
-            status = self._set(self.c_arg, self.in_vr, self.n_in_arg, self.in_val, self.n_in_arg)
-            if status != FMI2_OK:
-                check_status(status, self.name, "fmi3SetFloat64")
-
-    def read_outputs(self) -> None:
-        if self.n_out:
-            status = self._get(self.c_arg, self.out_vr, self.n_out_arg, self.out_val, self.n_out_arg)
-            if status != FMI2_OK:
-                check_status(status, self.name, "fmi3GetFloat64")
-        if self.n_bool:
-            status = self._get_bool(self.c_arg, self.bool_vr, self.n_bool_arg, self.bool_bytes, self.n_bool_arg)
-            if status != FMI2_OK:
-                check_status(status, self.name, "fmi3GetBoolean")
-            for j in range(self.n_bool):
-                self.bool_val[j] = self.bool_bytes[j]
-
-    def keep_for_record(self) -> None:
-        self.record_latest()
-        if self.n_ff:
-            status = self._get(self.c_arg, self.ff_vr, self.n_ff_arg, self.ff_val, self.n_ff_arg)
-            if status != FMI2_OK:
-                check_status(status, self.name, "fmi3GetFloat64")
-            rec, val = self.rec_val, self.ff_val
-            for j, i in enumerate(self.ff_pos):
-                rec[i] = val[j]
+    def _read_booleans(self) -> None:
+        status = self._get_bool(self.c_arg, self.bool_vr, self.n_bool_arg, self.bool_bytes, *self._bool_counts)
+        if status != FMI2_OK:
+            check_status(status, self.name, self.STEP_FUNCTIONS[2])
+        for j in range(self.n_bool):
+            self.bool_val[j] = self.bool_bytes[j]
 
     def do_step(self, t: ctypes.c_double, h: ctypes.c_double) -> None:
         flags = self.step_flags

@@ -184,19 +184,25 @@ def variable_table(model_description: bytes, block: type, guid: str | None = Non
     return "\n".join(rows) + "\n"
 
 
-def _window_flag(name: str, specs: dict, vrs: dict[str, int]) -> int:
-    """The value reference of the ``enabled`` flag of the fault window whose onset or end ``name`` is, or -1."""
+def _window_enabled_flag(name: str, specs: dict):
+    """The ``enabled`` flag (a Boolean parameter) of the fault window whose onset or end ``name`` is, or None."""
     stem, _, last = name.rpartition(".")
     flag = specs.get(f"{stem}.enabled")
     if last not in ("onset", "end") or flag is None or flag.kind is not bool or name not in specs:
-        return -1
-    return vrs[flag.name]
+        return None
+    return flag
+
+
+def _window_flag(name: str, specs: dict, vrs: dict[str, int]) -> int:
+    """The value reference of :func:`_window_enabled_flag`, or -1."""
+    flag = _window_enabled_flag(name, specs)
+    return -1 if flag is None else vrs[flag.name]
 
 
 def has_fault_windows(block: type) -> bool:
     """True when ``block`` declares a fault window (its FMI 3.0 FMU has event mode: fmi3_functions.c)."""
     specs = {s.name: s for s in block.PARAMETERS}
-    return any(_window_flag(name, specs, {n: 0 for n in specs}) >= 0 for name in specs)
+    return any(_window_enabled_flag(name, specs) is not None for name in specs)
 
 
 def _fmi3_description(fmi2_description: bytes, block: type, model: str, guid: str, runtime: str) -> bytes:
