@@ -43,7 +43,7 @@ H = 0.001
 
 def _run(positions, commands):
     m, out = Monitor(), []
-    for k, (p, u) in enumerate(zip(positions, commands)):
+    for k, p in enumerate(positions):
         m = monitor_update(m, p, None if k == 0 else commands[k - 1], k * H, H, CFG)
         out.append(m)
     return out
@@ -155,6 +155,20 @@ def test_a_locked_cavitator_is_isolated_and_the_fin_holds_the_depth():
     assert np.abs(run["plant.z"] + 1.0)[t >= 12.0].max() < 0.05
 
 
+
+def test_one_depth_integral_for_both_walls_centres_the_bounce():
+    """The cavitator held where it is at 6 s (docs/MODEL.md, "What it cannot do"): the tail crosses the cavity
+    from wall to wall and the law changes walls about nine times a second.  With the depth integral restarted at
+    each change, z - z_d bounced between -4.3 and +5.4 cm over 12-20 s (mean +1.1 cm; the campaign's bound is
+    5 cm); one integral for both walls removes the mean, and the bounce stays within the bound."""
+    lock = ["faults.cavitator.stuck.enabled=true", "faults.cavitator.stuck.hold=true",
+            "faults.cavitator.stuck.onset=6.0"]
+    run = _law_runs(lock, laws=("ftc_active",))["ftc_active"]
+    error = (run["plant.z"] + 1.0)[run.time >= 12.0]
+    assert abs(error.mean()) < 0.005
+    assert np.abs(error).max() < 0.05
+
+
 def test_the_lock_campaign_is_the_union_of_its_products():
     from supercav_cosim.campaign import cases, load_campaign
     from supercav_cosim.project import campaign_dir
@@ -187,8 +201,13 @@ def test_the_prefilter_follows_the_closed_form_response_of_its_triple_pole():
 
 
 def test_the_prefilter_starts_at_the_vehicle_and_keeps_a_tracking_reference_s_derivatives():
-    from supercav_cosim.model.reference import (ReferenceConfig, reference_sample, shaped_sample, shaping_advance,
-                                                shaping_start)
+    from supercav_cosim.model.reference import (
+        ReferenceConfig,
+        reference_sample,
+        shaped_sample,
+        shaping_advance,
+        shaping_start,
+    )
     V = 75.0
     ref = ReferenceConfig(kind="sine", z=-1.0, amplitude=1.0, omega=1.0)
     x = (0.3, math.radians(-1.0), 3.0, 0.0)
@@ -200,7 +219,7 @@ def test_the_prefilter_starts_at_the_vehicle_and_keeps_a_tracking_reference_s_de
     assert shaped.x1d_dot[0] == pytest.approx(3.0 * math.cos(x[1]) - V * math.sin(x[1]), abs=1e-12)
     assert shaped.x1d_ddot[0] == pytest.approx(0.0, abs=1e-15)
     # and it stays kinematically consistent (z_r' = w_r - V theta_r) while it decays onto the reference
-    for k in range(15000):
+    for _ in range(15000):
         s = shaping_advance(s, 1e-3, 2.0)
     raw = reference_sample(ref, 15.0, V)
     shaped = shaped_sample(s, raw, 2.0, V)

@@ -22,24 +22,60 @@ model) once; the result is the same as evaluating it twice.
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Mapping
 
-from .control import (ActuatorLimits, ControlGains, ControlSample, FilterMemory, adaptive_ftc_control,
-                      adaptive_gain, advance_adaptation, advance_filter_memory, backstepping_control,
-                      constrained_ftc_control)
-from .active import (ActiveConfig, ActiveMemory, Monitor, Reconfiguration, monitor_update, probe_command,
-                     reconfiguration, reconfigured_command, wall_side)
+from .active import (
+    ActiveConfig,
+    ActiveMemory,
+    Monitor,
+    Reconfiguration,
+    monitor_update,
+    probe_command,
+    reconfiguration,
+    reconfigured_command,
+    wall_side,
+)
+from .control import (
+    ActuatorLimits,
+    ControlGains,
+    ControlSample,
+    FilterMemory,
+    adaptive_ftc_control,
+    adaptive_gain,
+    advance_adaptation,
+    advance_filter_memory,
+    backstepping_control,
+    constrained_ftc_control,
+)
 from .faults import ActuatorFaults, ActuatorState, actuator_output, saturation, window_times
 from .nominal import NominalModel
-from .parameters import (ACTIVE_SPECS, ACTUATOR_SPECS, ACTUATORS, ENVELOPE_SPECS, GAIN_SPECS, LIMIT_SPECS, NOMINAL_OPTION_SPECS,
-                         PLANT_OPTION_SPECS, REFERENCE_SPECS, VEHICLE_SPECS)
-from .parameters import SENSOR_SIGNALS, sensor_fault_specs
+from .parameters import (
+    ACTIVE_SPECS,
+    ACTUATOR_SPECS,
+    ACTUATORS,
+    ENVELOPE_SPECS,
+    GAIN_SPECS,
+    LIMIT_SPECS,
+    NOMINAL_OPTION_SPECS,
+    PLANT_OPTION_SPECS,
+    REFERENCE_SPECS,
+    SENSOR_SIGNALS,
+    VEHICLE_SPECS,
+    sensor_fault_specs,
+)
 from .plant import Envelope, State, plant_outputs, rk4_step_in_envelope
+from .reference import (
+    ReferenceConfig,
+    RefSample,
+    ShapedReference,
+    external_sample,
+    reference_sample,
+    shaped_sample,
+    shaping_advance,
+    shaping_start,
+)
 from .sensors import SensorState, SignalFaults, sensor_output
-from .reference import (ReferenceConfig, RefSample, ShapedReference, external_sample, reference_sample,
-                        shaped_sample, shaping_advance, shaping_start)
 from .specs import ParameterSpec, SignalSpec, checked_values, prefixed, spec_table, unprefixed
 from .trim import free_trim
 from .vehicle import VehicleParams
@@ -357,12 +393,12 @@ class ControllerBlock(Block):
         was_locked = any(m.locked for m in mem.monitors)
         sigma, wall = new.sigma, mem.wall
         if rc.serves == "walls":
-            # at the isolation, the wall of the trim's side; then the one the depth needs, its own integral
+            # at the isolation, the wall of the trim's side; then the one the depth needs.  One depth integral
+            # for both walls: restarted at each change of wall (nine a second while the tail crosses the cavity),
+            # it never removed the mean of the bounce (the cavitator held from 6 s: z - z_d -4.3 to +5.4 cm, mean +1.1)
             start = mem.wall if was_locked else (0 if rc.theta >= 0.0 else 1)
             wall = wall_side(inputs[:4], ref.x1d[0], start, cfg.active, cfg.model.vehicle.V,
                              cfg.model.vehicle.planing_threshold)
-            if wall != start:
-                sigma = 0.0
         new = new._replace(sigma=sigma, wall=wall)
         u_law = [0.0, 0.0]
         u_law[1 - i] = reconfigured_command(rc, inputs[:4], ref.x1d[0], sigma, wall)

@@ -1,0 +1,208 @@
+"""A campaign's summary: ``summary.md`` (successes per law with Wilson intervals, locks, sweeps) and its
+plots, from ``cases.csv``."""
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import Mapping
+
+from .campaign_schema import Campaign, recorded_campaign, toml_literal
+
+
+def wilson(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """The Wilson score interval of a success rate (95 % by default)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def law_counts(rows: list[Mapping[str, str]], law: str) -> tuple[int, int, int, int]:
+    """(cases, successes, diverged, errors) of ``law`` among the rows of a cases.csv."""
+    mine = [r for r in rows if r["law"] == law]
+    return (len(mine), sum(r["success"] == "true" for r in mine), sum(r["outcome"] == "diverged" for r in mine),
+            sum(r["outcome"] == "error" for r in mine))
+
+
+def lock_lines(rows: list[Mapping[str, str]], laws: list[str]) -> list[str]:
+    """The summary's lines on locked actuators: success over the cases whose locks all have a level trim (the
+    feasible ones, model/trim.py), and the monitor's detection, isolation and release times and false
+    isolations; nothing when no case has the columns."""
+    if not any(r.get("feasible") for r in rows):
+        return []
+    if not any(r.get(f"lock.{a}.onset") for r in rows for a in ("fin", "cavitator")):
+        counts = {law: sum(int(float(r.get("false_isolations") or 0)) for r in rows if r["law"] == law)
+                  for law in laws}
+        return ["", "No actuator locks in these cases; false isolations (an actuator isolated as locked by "
+                "ftc_active's monitor): " + ", ".join(f"{law} {n}" for law, n in counts.items()) + "."]
+    feasible = [r for r in rows if r.get("feasible") == "true"]
+    lines = ["", "Over the feasible cases (every locked actuator's deflection at the lock has a level trim within "
+             "the other's limit, model/trim.py):", "",
+             "| law | feasible cases | success | rate | 95 % interval (Wilson) | diverged |",
+             "|---|---|---|---|---|---|"]
+    for law in laws:
+        n, ok, diverged, _ = law_counts(feasible, law)
+        lo, hi = wilson(ok, n)
+        lines.append(f"| {law} | {n} | {ok} | {ok / max(1, n):.3f} | {lo:.3f}-{hi:.3f} | {diverged} |")
+    lines += ["", "The monitor (ftc_active; the other laws have none): times after the lock's onset (release: after "
+              "its end), over the cases where it happened; false isolations: an actuator isolated while not locked.",
+              "", "| law | actuator | locks | detected | median / max detection [s] | isolated | "
+              "median / max isolation [s] | released (of the ended locks) | false isolations |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for law in laws:
+        lr = [r for r in rows if r["law"] == law]
+        false = sum(int(float(r.get("false_isolations") or 0)) for r in lr)
+        for actuator in ("fin", "cavitator"):
+            locks = [r for r in lr if r.get(f"lock.{actuator}.onset")]
+            if not locks:
+                continue
+            cells = []
+            for key in ("detection_time", "isolation_time"):
+                v = sorted(float(r[f"lock.{actuator}.{key}"]) for r in locks if r.get(f"lock.{actuator}.{key}"))
+                cells += [str(len(v)), f"{v[len(v) // 2]:.3f} / {v[-1]:.3f}" if v else "-"]
+            ended = [r for r in locks if r.get(f"lock.{actuator}.end")]
+            released = sum(1 for r in ended if r.get(f"lock.{actuator}.release_time"))
+            lines.append(f"| {law} | {actuator} | {len(locks)} | {' | '.join(cells)} | {released} of {len(ended)} | "
+                         f"{false} |")
+    return lines
+
+
+def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
+    """DIR/summary.md and its plots from DIR/cases.csv (the campaign: ``campaign``, else the one
+    DIR/campaign.json names)."""
+    out = Path(out)
+    if campaign is None:
+        campaign = recorded_campaign(out)
+    with open(out / "cases.csv", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    # the sweep's cases (one key set, none of the grid's) are summarised on their own, after the rest
+    swept = [r for r in rows if any(r.get(k) for k in campaign.sweep)]
+    rows = [r for r in rows if r not in swept]
+    laws = list(campaign.laws)
+    lines = _summary_head(campaign, rows, swept, laws) + lock_lines(rows, laws)
+    metric = campaign.success[0].column if campaign.success else "iae.z"
+    dims = [k for k, v in campaign.grid.items() if len(v) > 1]  # the grid's dimensions
+    if len(dims) == 2 and not campaign.distributions and not campaign.also:
+        lines += _heatmap(out, campaign, rows, laws, metric, dims)
+    else:
+        lines += _cdf_plot(out, rows, laws, metric)
+    lines += _sweep_lines(campaign, swept, laws, metric)
+    (out / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return out / "summary.md"
+
+
+def _summary_head(campaign: Campaign, rows: list[dict], swept: list[dict], laws: list[str]) -> list[str]:
+    """The summary's title, description, success rule and table of successes per law."""
+    lines = [f"# Campaign {campaign.path.stem}", "", campaign.description, "",
+             f"Base scenario `{campaign.scenario_source}`; {len(rows) // max(1, len(laws))} cases"
+             + (f" (and {len(swept) // max(1, len(laws))} of the sweep, below)" if swept else "") + ", laws "
+             f"{', '.join(laws)}. Success: no divergence and "
+             + (", ".join(f"{b.column} {'<= ' + format(b.below, 'g') if b.below is not None else ''}"
+                          f"{' >= ' + format(b.above, 'g') if b.above is not None else ''}" for b in campaign.success)
+                or "nothing else") + ".", "",
+             "| law | cases | success | rate | 95 % interval (Wilson) | diverged | errors |",
+             "|---|---|---|---|---|---|---|"]
+    for law in laws:
+        n, ok, diverged, errors = law_counts(rows, law)
+        lo, hi = wilson(ok, n)
+        lines.append(f"| {law} | {n} | {ok} | {ok / max(1, n):.3f} | {lo:.3f}-{hi:.3f} | {diverged} | {errors} |")
+    return lines
+
+
+def _value(r: dict, key: str) -> float:
+    """A case's value of column ``key``, NaN when it has none."""
+    try:
+        return float(r[key])
+    except (KeyError, ValueError):
+        return math.nan
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _heatmap(out: Path, campaign: Campaign, rows: list[dict], laws: list[str], metric: str,
+             dims: list[str]) -> list[str]:
+    """DIR/heatmap.png of a two-dimensional grid: ``metric`` per law over the grid; its summary lines."""
+    import numpy as np
+    plt = _pyplot()
+    kx, ky = dims
+    xs, ys = campaign.grid[kx], campaign.grid[ky]
+    fig, axes = plt.subplots(1, len(laws), figsize=(5.5 * len(laws), 4.2), squeeze=False)
+    for ax, law in zip(axes[0], laws):
+        grid = np.full((len(ys), len(xs)), np.nan)
+        good = np.zeros_like(grid, dtype=bool)
+        for r in (r for r in rows if r["law"] == law):
+            i, j = ys.index(type(ys[0])(float(r[ky]))), xs.index(type(xs[0])(float(r[kx])))
+            grid[i, j] = _value(r, metric)
+            good[i, j] = r["success"] == "true"
+        im = ax.imshow(np.log10(grid), origin="lower", aspect="auto", cmap="viridis")
+        for i in range(len(ys)):
+            for j in range(len(xs)):
+                ax.text(j, i, "o" if good[i, j] else "x", ha="center", va="center", fontsize=7,
+                        color="white" if good[i, j] else "red")
+        ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs], fontsize=7)
+        ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys], fontsize=7)
+        ax.set_xlabel(kx, fontsize=8)
+        ax.set_ylabel(ky, fontsize=8)
+        ax.set_title(f"{law}: log10 {metric} (o = success)", fontsize=9)
+        fig.colorbar(im, ax=ax)
+    fig.tight_layout()
+    fig.savefig(out / "heatmap.png", dpi=90)
+    plt.close(fig)
+    return ["", "![heatmap](heatmap.png)", ""]
+
+
+def _cdf_plot(out: Path, rows: list[dict], laws: list[str], metric: str) -> list[str]:
+    """DIR/cdf.png: the empirical CDFs of the recovery time and of ``metric`` per law; its summary lines."""
+    import numpy as np
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for law in laws:
+        lr = [r for r in rows if r["law"] == law]
+        for ax, key in zip(axes, ("recovery_time.z", metric)):
+            # of the runs that stayed in the envelope; a fraction of all the law's cases
+            v = np.sort([x for x in (_value(r, key) for r in lr if r["outcome"] == "ok") if math.isfinite(x)])
+            if len(v):
+                ax.step(np.concatenate([[0.0], v]), np.arange(0, len(v) + 1) / len(lr), where="post",
+                        label=law)
+            ax.set_xlabel(f"{key} [s]" if key.startswith("recovery") else f"{key} [m]")
+            ax.set_ylabel("fraction of all cases <= x")
+            ax.grid(alpha=0.3)
+    axes[1].set_xscale("log")
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend()
+    fig.tight_layout()
+    fig.savefig(out / "cdf.png", dpi=90)
+    plt.close(fig)
+    return ["", "Empirical CDFs over all cases; a case that diverged, or never recovered within the scenario's "
+            "tolerance, never reaches the curve (so each curve ends below 1):", "",
+            "![cdf](cdf.png)", ""]
+
+
+def _sweep_lines(campaign: Campaign, swept: list[dict], laws: list[str], metric: str) -> list[str]:
+    """A table per swept key: success (o), failure (x) or divergence (d) and ``metric`` per law."""
+    lines = []
+    for key in campaign.sweep:
+        fixed = ", ".join(f"{k} = {toml_literal(v)}" for k, v in campaign.sweep_with.items())
+        lines += ["", f"Sweep of `{key}` (the rest as the base scenario{', with ' + fixed if fixed else ''}): "
+                  "success (o) or not (x, d = diverged), and "
+                  f"{metric} in m, per law:", "", "| " + key + " | " + " | ".join(laws) + " |",
+                  "|---" * (1 + len(laws)) + "|"]
+        for v in campaign.sweep[key]:
+            cells = []
+            for law in laws:
+                r = next((r for r in swept if r["law"] == law and r.get(key) and float(r[key]) == float(v)), None)
+                if r is None:
+                    cells.append("")
+                else:
+                    mark = "o" if r["success"] == "true" else ("d" if r["outcome"] == "diverged" else "x")
+                    cells.append(f"{mark} {_value(r, metric):.3g}")
+            lines.append((f"| {v:g} | " if isinstance(v, float) else f"| {v} | ") + " | ".join(cells) + " |")
+    return lines
