@@ -32,12 +32,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from markdown_section import machine, write_section  # noqa: E402
+
 from supercav_cosim.build import write_system_files  # noqa: E402
 from supercav_cosim.cosim import master  # noqa: E402
 from supercav_cosim.fmus import build_fmus, fmus_are_current  # noqa: E402
-from supercav_cosim.model.parameters import LAWS  # noqa: E402
 from supercav_cosim.loop import simulate  # noqa: E402
 from supercav_cosim.loop_description import LOOP  # noqa: E402
+from supercav_cosim.model.parameters import LAWS  # noqa: E402
 from supercav_cosim.scenario import load_scenario  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "paper_step_faults.toml"
@@ -93,11 +94,11 @@ def on_one_core(engine: str, stop: float, repeat: int) -> float:
 
 def c_call_costs(fmu_dir: Path) -> dict:
     """Microseconds per fmi2SetReal (all inputs), fmi2GetReal (all outputs), fmi2DoStep, per FMU, in a C host."""
-    from fmpy import extract, read_model_description
     import fmpy
+    from fmpy import extract, read_model_description
     exe = Path(tempfile.mkdtemp()) / "fmi_calls"
-    subprocess.run(["gcc", "-O2", f"-I{Path(fmpy.__file__).parent / 'c-code'}", str(ROOT / "benchmarks" / "fmi_calls.c"),
-                    "-o", str(exe), "-ldl"], check=True)
+    subprocess.run(["gcc", "-O2", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+                    str(ROOT / "benchmarks" / "fmi_calls.c"), "-o", str(exe), "-ldl"], check=True)
     out = {}
     for fmu in sorted(fmu_dir.glob("*.fmu")):
         md = read_model_description(str(fmu))
@@ -195,7 +196,7 @@ def main():
             ("gauss-seidel", LOOP, "gauss-seidel, FMI 3.0 FMUs, Python loop", "python", 3)):
         loops = []
 
-        def cosim():
+        def cosim(coupling=coupling, loop=loop, master_loop=master_loop, fmi=fmi, loops=loops):
             stats = {}
             out = simulate(s, args.law, "cosim", coupling=coupling, fmu_dir=fmu_dir if fmi == 2 else fmu_dir3,
                            stats=stats, loop=loop, master=master_loop, fmi_version=fmi)
@@ -266,7 +267,8 @@ def main():
     in_calls = sum(c_per_step.values())
     print(f"  {'all FMI calls':27s} {in_calls:6.2f}; the rest {c_loop_us - in_calls:6.2f}; the monolithic step "
           f"{1e6 * t_mono / steps:.2f}")
-    md.append(f"\nAll FMI calls {in_calls:.2f} us, of which doStep {sum(v for k, v in c_per_step.items() if k[1] == 'fmi2DoStep'):.2f} us; "
+    do_step_us = sum(v for k, v in c_per_step.items() if k[1] == 'fmi2DoStep')
+    md.append(f"\nAll FMI calls {in_calls:.2f} us, of which doStep {do_step_us:.2f} us; "
               f"the rest {c_loop_us - in_calls:.2f} us; the monolithic step {1e6 * t_mono / steps:.2f} us.")
 
     per_step, loop_us = gauss_seidel_breakdown(s, args.law, fmu_dir, steps)

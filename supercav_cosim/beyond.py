@@ -23,14 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .campaign import lock_lines, law_counts, wilson
+from .campaign import law_counts, lock_lines, wilson
 from .loop import Diverged, simulate
 from .metrics import command_quality, tracking_errors, window_max
 from .project import DOCS_DIR
 from .report import _plt, scenario_figure
 from .scenario import load_scenario
-from .tuning import (ACTIVE_ROBUSTNESS, LOCK_CASE, ROBUSTNESS_GAINS, SCENARIO_BOUND, TUNING_CASES, case_error,
-                     robustness)
+from .templates import render_template
+from .tuning import ACTIVE_ROBUSTNESS, LOCK_CASE, ROBUSTNESS_GAINS, SCENARIO_BOUND, TUNING_CASES, case_error, robustness
 
 LIMITS_SCENARIO = "limits_step_faults"
 SENSOR_SCENARIO = "sensor_faults"
@@ -201,7 +201,8 @@ def cliff_rows(baseline_error: float) -> list[str]:
     """The baseline's gains changed as in :data:`CLIFFS`, for the paper FTC and for ftc_constrained given the
     same (changed) baseline gains in place of its own; ``baseline_error`` is the paper FTC's, unchanged."""
     s = load_scenario(LIMITS_SCENARIO)
-    as_baseline = [f"controller.ftc_constrained.{k}={s.controller_values[k]!r}" for k in s.law_values["ftc_constrained"]]
+    as_baseline = [f"controller.ftc_constrained.{k}={s.controller_values[k]!r}"
+                   for k in s.law_values["ftc_constrained"]]
     rows = []
     for sets in CLIFFS:
         paper = case_error(LIMITS_SCENARIO, "ftc", [f"controller.ftc.{x}" for x in sets], SCENARIO_BOUND[0])
@@ -318,8 +319,8 @@ def sensor_findings(found: dict) -> list[str]:
         return "leaves the envelope" if r["diverged"] is not None else f"{r['true']:.3g} m"
     return [
         "With the depth bias alone, each law drives the measured depth to the reference (max |measured z - z_d| "
-        "over 12-20 s: " + ", ".join(f"{bias[l]['measured']:.2g} m" for l in LAWS) + ") and so the true depth to "
-        "0.1 m from it (" + ", ".join(f"{bias[l]['true']:.3g} m" for l in LAWS) + f", for {', '.join(LAWS)}). None "
+        "over 12-20 s: " + ", ".join(f"{bias[law]['measured']:.2g} m" for law in LAWS) + ") and so the true depth to "
+        "0.1 m from it (" + ", ".join(f"{bias[law]['true']:.3g} m" for law in LAWS) + f", for {', '.join(LAWS)}). None "
         "of them can tell a biased depth sensor from a true offset, and no law that sees only the biased "
         "measurement can: the bias is not observable from the depth alone. Telling them apart needs another "
         "measurement of depth or a model of the sensor, which is fault detection, not the paper's fault "
@@ -373,7 +374,8 @@ def sensor_grid_findings(folder: Path) -> list[str]:
         always = [o for o, ok in sorted(by_offset.items()) if ok == {True}]
         never = [o for o, ok in sorted(by_offset.items()) if ok == {False}]
         mixed = [o for o, ok in sorted(by_offset.items()) if len(ok) == 2]
-        out.append(f"{LAW_NAME[law]}: succeeds at every onset for a bias of {', '.join(f'{o:g}' for o in always) or 'none'} m, "
+        out.append(f"{LAW_NAME[law]}: succeeds at every onset for a bias of "
+                   f"{', '.join(f'{o:g}' for o in always) or 'none'} m, "
                    f"fails at every onset for {', '.join(f'{o:g}' for o in never) or 'none'} m"
                    + (f", depends on the onset for {', '.join(f'{o:g}' for o in mixed)} m" if mixed else "") + ".")
     return ["The true depth error is the bias: " + " ".join(out)]
@@ -418,297 +420,59 @@ def tuning_rows(path: Path, n: int = 8) -> list[str]:
     return out
 
 
+def _verdict(law: str, ok: bool, loses: str) -> str:
+    """The robustness check's sentence for ``law``: every perturbation kept the vehicle, or not."""
+    return f"`{law}` " + ("keeps the vehicle in the envelope under every one of them" if ok
+                          else f"LOSES THE VEHICLE under at least {loses}")
+
+
+def _paper_note(paper: list[str]) -> str:
+    """What the tuned gains do on the paper's scenarios with no limit at all (the rows of :func:`paper_rows`)."""
+    if any("left the envelope" in row for row in paper):
+        first = ("Gains tuned for limits are high gains: with no limit at all their first command can be many "
+                 "radians, and the vehicle may leave the envelope within the first steps (a row above that says so). ")
+    else:
+        first = ("With the reference prefilter the tuned gains start from the vehicle's own state, so even with no "
+                 "limit at all their first commands stay small and they hold the paper's scenarios. ")
+    return first + "A controller tuned for limited actuators is meant to be given its limits; they are its parameters."
+
+
 def write_beyond(out: Path, campaign: Path) -> Path:
-    """Run everything and write ``out/BEYOND.md`` (module docstring)."""
+    """Run everything and write ``out/BEYOND.md`` (module docstring) from the template
+    ``templates/BEYOND.md``: the prose there, the numbers and tables from the functions above."""
     (out / "beyond").mkdir(parents=True, exist_ok=True)
     table, errors, runs = limits_table(out)
-    transient = transient_rows(runs)
     active_robust, active_robust_ok = active_robustness_rows()
-    paper_isolations = paper_false_isolations()
-    cliffs = cliff_rows(errors["ftc"])
     robust, robust_ok, baseline_lost = robustness_rows()
     paper = paper_rows()
-    camp = campaign_rows(campaign)
-    failed = failed_cases(campaign)
     tuned = load_scenario(LIMITS_SCENARIO).law_values["ftc_constrained"]
-    heatmap = campaign / "heatmap.png"
     sensor_counts, sensor_sweep = sensor_campaign_rows(campaign.parent / "sensor_grid")
     sensor_table, sensor_found = sensor_rows()
-    trims = trim_lines(out)
-    lines = [
-        "# Beyond the paper: a fault-tolerant controller that works with real actuators",
-        "",
-        "Made by `python -m supercav_cosim.beyond` (monolithic engine, h = 1 ms; the co-simulation of the FMUs gives "
-        "the same numbers, `tests/test_cosim.py`). The law, its equations and their derivation are in "
-        "[MODEL.md](MODEL.md#constrained-ftc-beyond-the-paper-ftc_constrained).",
-        "",
-        "The paper's laws, with its Section 4 gains, command about 114 deg of fin at the start of the step and its "
-        "simulations have no actuator limit. With limits a real vehicle has they lose it. `ftc_constrained` is the "
-        "paper's adaptive FTC (23) + (31) + (32) made aware of the actuators' magnitude and rate limits by "
-        "command-filtered backstepping (Farrell, Polycarpou, Sharma, Dong, IEEE TAC 54(6), 2009) with a "
-        "direction-keeping command filter; the fault compensation is still the paper's Xi(v2) rho_hat with the "
-        "update law (32).",
-        "",
-        "## The scenario: the paper's step and faults with actuator limits",
-        "",
-        "`scenarios/limits_step_faults.toml`: the step to z = -1 m from the paper's initial state, the faults (41) "
-        "and (42) on both actuators from 5 s, fin +-25 deg, cavitator +-15 deg, both 200 deg/s (assumptions: "
-        "docs/MODEL.md, \"Values the paper does not give\"). The baseline is the paper's FTC retuned by hand for "
-        "the limits (kappa1 = 2, kappa2 = 4, boundary layer 0.02, lambda = 30, the scenario's `[controller]`), "
-        "conventional backstepping with the same gains, and `ftc_constrained` with the gains of the tuning below "
-        "(`[controller.ftc_constrained]`).",
-        "",
-        "| law | outcome | max \\|z - z_d\\| over 8-20 s | peak \\|command\\| fin / cavitator [deg] | "
-        "peak command rate fin / cavitator [deg/s] | largest cut by the actuator block [deg] |",
-        "|---|---|---|---|---|---|",
-        *table,
-        "",
-        "The last column is what the actuator block's own saturation and rate limit removed from the command "
-        "(applied - (g command + d), Eq 18): zero for `ftc_constrained`, whose commands are within the limits by "
-        "construction. The paper's claim is 5e-4 m from about 8 s.",
-        "",
-        "![depth error](beyond/limits_depth_error.png)",
-        "",
-        "![limits_step_faults](beyond/limits_step_faults.png)",
-        "",
-        "## The retuned paper FTC sits next to cliffs",
-        "",
-        "max |z - z_d| over 8-20 s under the changes of the baseline's gains of the issue, for the paper's FTC and "
-        "for `ftc_constrained` given the same gains (its `[controller.ftc_constrained]` table replaced by the "
-        "changed baseline): the filter and the compensation alone, without the tuning.",
-        "",
-        "| baseline gains changed | paper FTC | ftc_constrained |",
-        "|---|---|---|",
-        *cliffs,
-        "",
-        "## Tuning",
-        "",
-        "`python -m supercav_cosim.tuning --out docs/beyond/tuning_ftc_constrained.csv` (seed 1, "
-        "`supercav_cosim/tuning.py`): 96 candidates drawn log-uniformly per channel (kappa1_1 2-16, kappa1_2 2-32, "
-        "kappa2_1 8-64, kappa2_2 8-96 1/s, lambda 30-1000, boundary layer 0.005-0.2, epsilon0 0.1-30, gamma 0.1-5), "
-        "then 32 drawn around the best so far (each gain x 2^N(0, 0.35^2)). Each candidate runs the scenario and "
-        f"{len(TUNING_CASES)} cases of the limits fault grid (fin effectiveness offset 0.3 and 0.5 at onsets 2, 3, "
-        "4, 7 and 13 s). A run fails when the vehicle leaves the envelope, or misses 0.005 m over 8-20 s (the "
-        "scenario) or 0.05 m over 12-20 s (a fault case). Candidates are ranked by failed runs, then by the sum "
-        "of their errors; the best-ranked candidate whose every gain -50 % and +50 % keeps the vehicle in the "
-        "envelope is the result, recorded in `scenarios/limits_step_faults.toml`:",
-        "",
-        "    [controller.ftc_constrained]",
-        *[f"    {k} = {v!r}" for k, v in tuned.items()],
-        "",
-        "The best candidates (of `docs/beyond/tuning_ftc_constrained.csv`):",
-        "",
-        *tuning_rows(out / "beyond" / "tuning_ftc_constrained.csv"),
-        "",
-        "What the search found (the six best, all with one failed run): a soft depth loop and a stiffer pitch "
-        "loop (kappa1_1 2.5-6 against kappa1_2 9-15 1/s), stiff inner loops (kappa2 25-60 1/s), a fast adaptation "
-        "(lambda 500-800, the paper's is 2) with a wide boundary layer (0.06-0.09), and a leakage that starts "
-        "lower and lasts longer than the paper's (epsilon0 3-4 against 20, gamma about 0.2 against 2), which keeps "
-        "rho_hat bounded under the large lambda. The fin is the only actuator that makes a pitch moment, so a loss "
-        "of its effectiveness is first a pitch disturbance; in the runs that fail, the tail reaches the cavity "
-        "wall within about 0.1 s of the fault and the planing force (9) of the paper's reading, which pushes the "
-        "tail further out, then takes the vehicle out of the envelope. The one fault case the result fails, in the "
-        "tuning as in the campaign below, is among the harshest: the fin's effectiveness down to 0.2-0.4 "
-        "(offset 0.3) at 4 s, while the cavitator is still whole.",
-        "",
-        "## Robustness: each gain -50 % and +50 %",
-        "",
-        "On `limits_step_faults`, one gain at a time (`python -m supercav_cosim.tuning --robustness`; "
-        "`tests/test_constrained.py` checks the envelope for `ftc_constrained`). max |z - z_d| over 8-20 s, or "
-        "that the vehicle left the envelope:",
-        "",
-        "| gain x factor | paper FTC, retuned | ftc_constrained |",
-        "|---|---|---|",
-        *robust,
-        "",
-        f"`ftc_constrained` {'keeps the vehicle in the envelope under every one of them' if robust_ok else 'LOSES THE VEHICLE under at least one'}; "
-        f"the retuned paper FTC loses it under {baseline_lost} of them.",
-        "",
-        "## The fault-grid campaign with the limits",
-        "",
-        "`python -m supercav_cosim.campaign scenarios/campaigns/limits_fault_grid.toml --out "
-        "docs/campaigns/limits_fault_grid --engine monolithic`: fin effectiveness offset 0.3-1.0 x onset 2-15 s "
-        "(112 cases) on `limits_step_faults`; success = no divergence and max |z - z_d| over the last 8 s at most "
-        "0.05 m. Wilson 95 % intervals:",
-        "",
-        "| law | cases | successes | rate | 95 % interval | diverged |",
-        "|---|---|---|---|---|---|",
-        *camp,
-        "",
-        f"![heatmap]({Path('campaigns') / campaign.name / 'heatmap.png'})" if heatmap.is_file() else "",
-        "",
-        "The cases `ftc_constrained` fails:",
-        "",
-        *([f"- {c}" for c in failed] or ["none."]),
-        "",
-        "Out of sample (none of its draws was used by the tuning): `scenarios/campaigns/limits_monte_carlo.toml`, "
-        "the 200 draws of the `monte_carlo` campaign (fault magnitudes, frequencies and onsets 2-10 s on both "
-        "actuators, a fin bias, a plant +-5 % off the controller's model in sigma, C_x0, n and m) on "
-        "`limits_step_faults`, same success test (`docs/campaigns/limits_monte_carlo`):",
-        "",
-        "| law | cases | successes | rate | 95 % interval | diverged |",
-        "|---|---|---|---|---|---|",
-        *campaign_rows(campaign.parent / "limits_monte_carlo"),
-        "",
-        "## Another scenario: a stuck fin, model mismatch and other limits",
-        "",
-        "`scenarios/mismatch_stuck_fin.toml`: the plant's sigma, C_x0, n and m a few per cent off the controller's "
-        "model, the fin stuck from 5 to 7 s, fin +-30 deg, cavitator +-20 deg, 300 deg/s; the paper's laws with "
-        "the softer gains of that scenario, `ftc_constrained` with the gains tuned above (not tuned on it). "
-        "max |z - z_d| from 8 s to the end (15 s):",
-        "",
-        "| law | max \\|z - z_d\\| over 8-15 s |",
-        "|---|---|",
-        *other_scenario_rows(),
-        "",
-        "## Without limits: the paper's scenarios",
-        "",
-        "max |z - z_d| after the fault onset (5 s). The paper's FTC with its Section 4 gains and no limits; "
-        "`ftc_constrained` with its tuned gains and the limits of `limits_step_faults` as its own design limits "
-        "(`[controller.limits]`; the actuators themselves are unlimited, as in the paper); and `ftc_constrained` "
-        "with the tuned gains and no limits at all. With no limits and omega_f = inf, `ftc_constrained` with the "
-        "paper's gains is the paper's FTC exactly (`tests/test_constrained.py`).",
-        "",
-        "| scenario | paper FTC | ftc_constrained, design limits (ratio) | ftc_constrained, no limits at all |",
-        "|---|---|---|---|",
-        *paper,
-        "",
-        ("Gains tuned for limits are high gains: with no limit at all their first command can be many radians, "
-         "and the vehicle may leave the envelope within the first steps (a row above that says so). "
-         if any("left the envelope" in row for row in paper) else
-         "With the reference prefilter the tuned gains start from the vehicle's own state, so even with no limit "
-         "at all their first commands stay small and they hold the paper's scenarios. ")
-        + "A controller tuned for limited actuators is meant to be given its limits; they are its parameters.",
-        "",
-        "## Trim feasibility with a locked actuator",
-        "",
-        "Whether level flight can be held at all when one actuator locks (`python -m supercav_cosim.trim`, "
-        "`supercav_cosim/model/trim.py`): q = 0, z' = 0 (so w = V tan(theta)) and w' = q' = 0 in (1)-(4), the locked "
-        "actuator at its angle, the pitch and the other deflection unknown, the other actuator within its limit "
-        "and the state within the model's envelope. The cavitator makes no pitch moment (Eq 8), so with the fin "
-        "locked the moment balance alone fixes the pitch, and the cavitator can only hold the force balance at "
-        "that pitch; with the cavitator locked, the force balance is almost flat in the pitch while the tail is "
-        "inside the cavity, and away from the one angle that trims there (about -1.84 deg, the nominal trim) "
-        "level flight is held with the tail planing on the cavity wall (Eqs 9, 13), which the paper's reading of "
-        "the planing force permits. The trims are those of the plant model; the pitch cannot be controlled while "
-        "the fin is locked, whatever the law.",
-        "",
-        *trims,
-        "",
-        "## Locked actuators: `ftc_active`",
-        "",
-        "The campaigns above hold loss of effectiveness and bias, the fault classes `ftc_constrained` was tuned "
-        "on. A locked actuator is another class: the law keeps asking the locked one for what it cannot give, and "
-        "its mixing of the two actuators through C_bar^-1 then misleads the free one. `ftc_active` (law 3; "
-        "[MODEL.md](MODEL.md#active-ftc-beyond-the-paper-ftc_active)) is `ftc_constrained` with a monitor on the "
-        "servos' reported positions (the actuator block's `delta_f_pos`, `delta_c_pos`, fed back to the controller "
-        "by the loop description): a residual |position - previous command| above 0.5 deg with the position still "
-        "for 0.02 s isolates a lock, and the law flies on the other actuator with an LQR designed at the level "
-        "trim of the lock (model/trim.py), the cavitator's on the cavity's walls; it returns to the constrained "
-        "law when the locked actuator moves again. A servo that moves slower than believed is given its seen "
-        "rate. While nothing is locked or slow, `ftc_active` is `ftc_constrained`, to the bit "
-        "(`tests/test_active.py`).",
-        "",
-        "Both laws track the set-point through a reference prefilter (bandwidth 2 rad/s, "
-        "[MODEL.md](MODEL.md#reference-prefilter-beyond-the-paper)) that starts at the measured depth and vertical "
-        "speed. The fin command over the step's first 2 s on `limits_step_faults` (total variation = sum of "
-        "|u_k+1 - u_k|; metrics.json `commands`, cases.csv `total_variation[0,2].controller.delta_f_cmd`), and "
-        "max |z - z_d| over 8-20 s:",
-        "",
-        "| law | fin command total variation over 0-2 s [rad] | time at the rate limit [s] | time at the "
-        "magnitude limit [s] | max \\|z - z_d\\| over 8-20 s [m] |",
-        "|---|---|---|---|---|",
-        *transient,
-        "",
-        paper_isolations,
-        "",
-        "### The lock-in-place campaign",
-        "",
-        "`python -m supercav_cosim.campaign scenarios/campaigns/lock_in_place.toml --out docs/campaigns/lock_in_place "
-        "--engine monolithic`: on `limits_step_faults` (its faults (41), (42) from 5 s included), the fin locked at "
-        "0 to 25 deg or the cavitator at -15 to 15 deg, from 6 or 9 s, until 10 s or for good, and each held where "
-        "it is at the onset; 72 cases. A case is feasible when a level trim exists at the deflection the lock "
-        "leaves reaching the vehicle (Gamma_g and Gamma_d of (18) included) with the other actuator within its "
-        "limit (the feasibility map above). Success as above: no divergence and max |z - z_d| over 12-20 s at most "
-        "0.05 m.",
-        "",
-        *campaign_lines(campaign.parent / "lock_in_place"),
-        "",
-        "Per kind of lock:",
-        "",
-        *lock_breakdown(campaign.parent / "lock_in_place"),
-        "",
-        "What the physics leaves (MODEL.md, \"What it cannot do\"): with the fin locked the pitch cannot be "
-        "controlled, so the law holds the trim whose pitch is stable (on the lower wall; the upper wall's trim "
-        "needs less cavitator but its pitch diverges at 42-50 /s, and taking it lost every fin lock of 15 deg or "
-        "more within 0.1 s); a fin locked at 20-25 deg needs more than the cavitator's 15 deg for the deflection the "
-        "law sees, so the vehicle stays in the envelope but drifts in depth while the lock lasts; with the "
-        "cavitator locked the fin cannot change the vertical speed inside the cavity, so the law rides the walls, "
-        "and a cavitator held where it was in steady flight sits at the balance that Gamma_g's oscillation moves it across, so the vehicle crosses "
-        "the cavity from wall to wall with a few centimetres of depth error.",
-        "",
-        "### A mixed out-of-distribution Monte Carlo",
-        "",
-        "`scenarios/campaigns/mixed_monte_carlo.toml` (100 draws, none used in the design): each actuator locked "
-        "with probability 1/4 (held or at a random angle, from 6-11 s; the fin's permanent or until 14 s), a fin "
-        "bias step at 5 s (sd 0.57 deg), a fin 50-200 deg/s while the laws believe 200, the plant +-10 % off the "
-        "controller's model in sigma, C_x0, n and m, and a set-point depth of -2 to 0 m:",
-        "",
-        *campaign_lines(campaign.parent / "mixed_monte_carlo"),
-        "",
-        "Per class of draw (each with the bias, the mismatch and the depth drawn as above):",
-        "",
-        *mixed_breakdown(campaign.parent / "mixed_monte_carlo"),
-        "",
-        "### Robustness of ftc_active",
-        "",
-        "Each gain of the law (`ftc_constrained`'s, the prefilter's bandwidth), each threshold of the monitor and "
-        "each weight of the reconfigured law, -50 % and +50 %, one at a time: max |z - z_d| over 8-20 s on "
-        "`limits_step_faults`, and on the lock case (the cavitator locked at 3 deg from 9 s):",
-        "",
-        "| value | limits_step_faults | cavitator locked at 3 deg from 9 s |",
-        "|---|---|---|",
-        *active_robust,
-        "",
-        f"`ftc_active` {'keeps the vehicle in the envelope under every one of them' if active_robust_ok else 'LOSES THE VEHICLE under at least one of them'}.",
-        "",
-        "## Sensor faults",
-        "",
-        "`scenarios/sensor_faults.toml`: the paper's step to z = -1 m under the actuator limits above, with the "
-        "three laws and their gains, and two sensor faults (the sensor block, docs/MODEL.md \"Sensor faults\") in "
-        "place of the actuator faults: the depth sensor reads 0.1 m deep from 10 s (measured = true + 0.1; z is "
-        "positive down), and the pitch sensor has Gaussian noise of 0.05 deg from the start. Each fault alone too. "
-        "The true depth and what the controller measured at 20 s, max |z - z_d| over 12-20 s of each, and the "
-        "adaptive estimate rho_hat_1 at 20 s:",
-        "",
-        "| sensor faults | law | outcome | true z at 20 s [m] | measured z [m] | max \\|z - z_d\\| true, 12-20 s [m] "
-        "| measured [m] | rho_hat_1 at 20 s |",
-        "|---|---|---|---|---|---|---|---|",
-        *sensor_table,
-        "",
-        *sensor_findings(sensor_found),
-        "",
-        "`python -m supercav_cosim.campaign sensor_grid --out docs/campaigns/sensor_grid --engine monolithic`: "
-        "the depth bias 0.01-0.5 m against its onset 2-15 s (24 cases, no pitch noise), success = no divergence "
-        "and max |z - z_d| of the true depth over 12-20 s at most 0.05 m:",
-        "",
-        "| law | cases | successes | rate | 95 % interval | diverged |",
-        "|---|---|---|---|---|---|",
-        *sensor_counts,
-        "",
-        "![sensor grid](campaigns/sensor_grid/heatmap.png)",
-        "",
-        *sensor_grid_findings(campaign.parent / "sensor_grid"),
-        "",
-        "and a sweep of the pitch noise's standard deviation (no depth bias), max |z - z_d| of the true depth over "
-        "12-20 s:",
-        "",
-        "| pitch noise std [rad] | " + " | ".join(LAW_NAME[law] for law in LAWS) + " |",
-        "|---|---|---|---|",
-        *sensor_sweep,
-    ]
+    heatmap = Path("campaigns") / campaign.name / "heatmap.png"
+    rows = dict(
+        limits_table=table, cliffs=cliff_rows(errors["ftc"]),
+        tuned_gains=[f"    {k} = {v!r}" for k, v in tuned.items()],
+        tuning_rows=tuning_rows(out / "beyond" / "tuning_ftc_constrained.csv"), robust=robust,
+        fault_grid_rates=campaign_rows(campaign), failed_cases=[f"- {c}" for c in failed_cases(campaign)] or ["none."],
+        monte_carlo_rates=campaign_rows(campaign.parent / "limits_monte_carlo"), other_scenario=other_scenario_rows(),
+        paper=paper, trims=trim_lines(out), transient=transient_rows(runs),
+        lock_rates=campaign_lines(campaign.parent / "lock_in_place"),
+        lock_breakdown=lock_breakdown(campaign.parent / "lock_in_place"),
+        mixed_rates=campaign_lines(campaign.parent / "mixed_monte_carlo"),
+        mixed_breakdown=mixed_breakdown(campaign.parent / "mixed_monte_carlo"), active_robust=active_robust,
+        sensor_table=sensor_table, sensor_findings=sensor_findings(sensor_found), sensor_counts=sensor_counts,
+        sensor_grid_findings=sensor_grid_findings(campaign.parent / "sensor_grid"), sensor_sweep=sensor_sweep)
+    values = {name: "\n".join(lines) for name, lines in rows.items()}
+    values.update(
+        tuning_cases=str(len(TUNING_CASES)),
+        robust_verdict=_verdict("ftc_constrained", robust_ok, "one")
+        + f"; the retuned paper FTC loses it under {baseline_lost} of them.",
+        heatmap=f"![heatmap]({heatmap})" if (campaign / "heatmap.png").is_file() else "",
+        paper_note=_paper_note(paper), paper_isolations=paper_false_isolations(),
+        active_verdict=_verdict("ftc_active", active_robust_ok, "one of them") + ".",
+        noise_header="| pitch noise std [rad] | " + " | ".join(LAW_NAME[law] for law in LAWS) + " |")
     path = out / "BEYOND.md"
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    path.write_text(render_template("BEYOND.md", values), encoding="utf-8")
     return path
 
 

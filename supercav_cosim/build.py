@@ -2,7 +2,8 @@
 python -m supercav_cosim.build [--out DIR] [--scenario S] [--law L] [--runtime bundled|system] [--fmi 2|3]
 
 Writes one FMU per component of the loop (``SupercavitatingVehicle.fmu``, ``SensorFaultInjector.fmu``,
-``AdaptiveFTCController.fmu``, ``ActuatorFaultInjector.fmu``, from the slaves in ``fmu_src/``, by :mod:`.fmi.build`) and, for one scenario and law, ``SupercavLoop.ssp`` and
+``AdaptiveFTCController.fmu``, ``ActuatorFaultInjector.fmu``, from the slaves in ``fmu_src/``, by
+:mod:`.fmi.build`) and, for one scenario and law, ``SupercavLoop.ssp`` and
 ``OspSystemStructure.xml`` (by :mod:`.cosim.ssp`, from the loop of :mod:`.loop`).  ``--fmi 3`` builds the same
 four blocks as FMI 3.0 co-simulation FMUs instead, into ``build/fmi3/`` unless ``--out`` says otherwise, with
 ``SupercavLoop.ssp`` of them (no OSP file: libcosim has no FMI 3.0); ``--fmi 2``, the default, builds the FMI 2.0

@@ -2,9 +2,10 @@
 
 plant -> sensors -> controller -> faults (the actuator block) -> plant, and the servos' positions from the
 actuator block back to the controller.  Everything that names the loop's blocks follows from :data:`LOOP`: the
-scenario schema (one section per component), the ``[fmus]`` keys, both engines (:mod:`.loop`: the monolithic engine walks these connections in this order, the co-simulation master
-gets them as its system), the result columns, the SSP and OSP files, and the tests' lists of FMUs.  Adding a
-block is one entry here (docs/EXTENDING.md).
+scenario schema (one section per component), the ``[fmus]`` keys, both engines (:mod:`.loop`: the monolithic
+engine walks these connections in this order, the co-simulation master gets them as its system), the result
+columns, the SSP and OSP files, and the tests' lists of FMUs.  Adding a block is one entry here
+(docs/EXTENDING.md).
 """
 from __future__ import annotations
 

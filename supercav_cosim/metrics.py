@@ -131,7 +131,8 @@ def _locks(traj: Trajectory, scenario: Scenario, law: str) -> dict:
         # the row of the onset; a run that ended before it gives its last row (the lock it would have met)
         k = min(int(np.searchsorted(t, w.onset - 1e-9)), len(t) - 1)
         angle = float(traj[f"faults.delta_{letter}_pos"][k])
-        reaching = traj[f"faults.delta_{letter}"][in_window] if in_window.any() else traj[f"faults.delta_{letter}"][k:k + 1]
+        delivered = traj[f"faults.delta_{letter}"]
+        reaching = delivered[in_window] if in_window.any() else delivered[k:k + 1]
         at_onset, low, high = float(reaching[0]), float(np.min(reaching)), float(np.max(reaching))
         detected = _first_at_or_after(t, (traj[f"controller.{actuator}_residual"] > threshold) & in_window, w.onset)
         isolated = _first_at_or_after(t, locked & in_window, w.onset)

@@ -2,8 +2,8 @@
 
 Row k of a result is the communication point t_k (columns: :data:`~.loop.COLUMNS`).  Plant columns are
 the plant's outputs at t_k (states, and the diagnostics at the input applied from t_k); controller and
-faults columns are the sample taken at t_k and held over [t_k, t_k+1).  At the final time no new sample is taken, so those
-columns repeat the values held over the last step.
+faults columns are the sample taken at t_k and held over [t_k, t_k+1).  At the final time no new sample is taken,
+so those columns repeat the values held over the last step.
 """
 from __future__ import annotations
 

@@ -20,18 +20,17 @@ import time
 from functools import partial
 from pathlib import Path
 
+from .catalog import listing
 from .cosim.checkpoint import CheckpointError
 from .cosim.checkpoint import read_file as read_checkpoints
 from .cosim.checkpoint import write_file as write_checkpoints
 from .cosim.master import MASTERS
 from .cosim.system import CosimError
 from .fmi.build import FMI_VERSIONS, BuildError
-from .catalog import listing
 from .loop import ENGINES, Diverged, simulate
 from .project import RESULTS_DIR
 from .results import write_results
 from .scenario import COUPLINGS, ScenarioError, load_scenario
-
 
 EXIT_DIVERGED = 3
 
@@ -45,7 +44,8 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     p.add_argument("--engine", choices=ENGINES, default="cosim",
                    help="cosim: the loop's FMUs driven by the fmpy master (default; builds the FMUs in build/ when "
                         "they are missing or older than their sources); monolithic: the in-process library loop")
-    p.add_argument("--fmu-dir", default=None, metavar="DIR", help="where the FMUs are (default: ./build; ./build/fmi3 with --fmi 3)")
+    p.add_argument("--fmu-dir", default=None, metavar="DIR",
+                   help="where the FMUs are (default: ./build; ./build/fmi3 with --fmi 3)")
     p.add_argument("--coupling", choices=COUPLINGS, default=None,
                    help="co-simulation coupling order (default: the scenario's, else gauss-seidel)")
     p.add_argument("--master", choices=MASTERS, default="c",

@@ -34,6 +34,7 @@ Every error is a :class:`ScenarioError` naming the file, the key and the value.
 from __future__ import annotations
 
 import math
+
 try:
     import tomllib
 except ImportError:  # Python 3.10
@@ -219,6 +220,114 @@ def _set_override(raw: dict, assignment: str, source: str) -> None:
     node[parts[-1]] = value
 
 
+def read_toml(path: Path, source: str, error: type[ScenarioError]) -> tuple[str, dict]:
+    """(text, table) of a scenario or campaign file; ``error`` (:class:`ScenarioError` or a subclass) names
+    ``source`` when it cannot be read or is not TOML."""
+    try:
+        text = path.read_text(encoding="utf-8")
+        return text, tomllib.loads(text)
+    except OSError as e:
+        raise error(source, "", None, f"cannot be read: {e.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise error(source, "", None, f"not valid TOML: {e}") from None
+
+
+def read_header(raw: Mapping[str, Any], source: str, top_keys: set[str], error: type[ScenarioError],
+                tables: bool) -> str:
+    """The file's description, after its top-level keys are checked against ``top_keys`` (with ``tables``,
+    every key but the description must hold a table)."""
+    for k, v in raw.items():
+        if k not in top_keys:
+            raise error(source, k, v, f"unknown key (expected one of {sorted(top_keys)})")
+        if tables and k != "description" and not isinstance(v, dict):
+            raise error(source, k, v, "expected a table")
+    description = raw.get("description", "")
+    if not isinstance(description, str):
+        raise error(source, "description", description, "expected a string")
+    return description
+
+
+def law_list(source: str, key: str, laws: Any, error: type[ScenarioError]) -> list[str]:
+    """A law's name or a list of distinct law names (:data:`LAWS`), as a list."""
+    if isinstance(laws, str):
+        laws = [laws]
+    if not isinstance(laws, list) or not laws or any(law not in LAWS for law in laws) or len(set(laws)) != len(laws):
+        raise error(source, key, laws, f"expected a list of distinct names from {list(LAWS)}")
+    return laws
+
+
+def _simulation(source: str, sim: Mapping[str, Any]) -> tuple[float, float, float, list[str], str]:
+    """(start, stop, step, laws, coupling) of the [simulation] table."""
+    for k, v in sim.items():
+        if k not in _SIM_KEYS:
+            raise ScenarioError(source, f"simulation.{k}", v, f"unknown key (expected one of {sorted(_SIM_KEYS)})")
+    start = _number(source, "simulation.start", sim.get("start", 0.0))
+    if "stop" not in sim:
+        raise ScenarioError(source, "simulation.stop", None, "missing")
+    stop = _number(source, "simulation.stop", sim["stop"])
+    if stop <= start:
+        raise ScenarioError(source, "simulation.stop", stop, f"must be > simulation.start = {start:g}")
+    step = _number(source, "simulation.step", sim.get("step", 1e-3), positive=True)
+    if step > stop - start:
+        raise ScenarioError(source, "simulation.step", step, f"must be <= stop - start = {stop - start:g}")
+    laws = law_list(source, "simulation.laws", sim.get("laws", ["ftc"]), ScenarioError)
+    coupling = sim.get("coupling", "gauss-seidel")
+    if coupling not in COUPLINGS:
+        raise ScenarioError(source, "simulation.coupling", coupling, f"expected one of {list(COUPLINGS)}")
+    return start, stop, step, laws, coupling
+
+
+def _controller(source: str, raw: Mapping[str, Any], faults: Mapping[str, Any]) -> tuple[dict, dict]:
+    """(the controller's values, each law's own gains) from [controller], [controller.<law>] and [reference];
+    the limits the constrained law believes default to the actuator block's (``faults``)."""
+    controller_given = _flatten(raw.get(CONTROLLER, {}))
+    if "law" in controller_given:
+        raise ScenarioError(source, "controller.law", controller_given["law"], "set the laws in simulation.laws")
+    for k, v in controller_given.items():
+        if k.startswith("reference."):
+            raise ScenarioError(source, f"controller.{k}", v, "set the reference in the [reference] table")
+    ref_given = _flatten(raw.get("reference", {}))
+    per_law = {law: {k.split(".", 1)[1]: v for k, v in controller_given.items() if k.split(".", 1)[0] == law}
+               for law in LAWS}
+    controller_given = {k: v for k, v in controller_given.items() if k.split(".", 1)[0] not in LAWS}
+    law_values = {}
+    for law, given in per_law.items():
+        for k, v in given.items():
+            if k == "law" or k.startswith(("reference.", "limits.", "nominal.")):
+                raise ScenarioError(source, f"controller.{law}.{k}", v,
+                                    "a law's own table holds gains only; set this in [controller] or [reference]")
+        if given:
+            checked = _params(source, f"controller.{law}", CONTROLLER_TABLE, given)
+            law_values[law] = {k: checked[k] for k in given}
+    controller_values = _params(source, "controller", CONTROLLER_TABLE, controller_given)
+    reference_values = _params(source, "reference", CONTROLLER_TABLE, ref_given, rename=lambda k: f"reference.{k}")
+    if reference_values["reference.kind"] == REFERENCE_KINDS["external"]:  # given by name or by its code
+        raise ScenarioError(source, "reference.kind", ref_given.get("kind"), "a scenario needs a built-in reference")
+    controller_values.update({k: v for k, v in reference_values.items() if k.startswith("reference.")})
+    controller_values.pop("law")
+    # the constrained law believes the actuator block's limits unless [controller.limits] says otherwise
+    for actuator in ACTUATORS:
+        for limit, fault_key in (("u_max", "u_max"), ("rate", "rate_limit.rate")):
+            if f"limits.{actuator}.{limit}" not in controller_given:
+                controller_values[f"limits.{actuator}.{limit}"] = faults[f"{actuator}.{fault_key}"]
+    return controller_values, law_values
+
+
+def _fmus(source: str, table: Mapping[str, Any], folder: Path) -> dict[str, Path]:
+    """The [fmus] table: a component's FMU file in place of the built one, relative to the scenario's folder."""
+    fmus = {}
+    for k, v in table.items():
+        if k not in LOOP.names:
+            raise ScenarioError(source, f"fmus.{k}", v, f"unknown key (expected one of {LOOP.names})")
+        if not isinstance(v, str):
+            raise ScenarioError(source, f"fmus.{k}", v, "expected a path")
+        p = (folder / v).resolve()
+        if not p.is_file():
+            raise ScenarioError(source, f"fmus.{k}", v, f"no such FMU ({p})")
+        fmus[k] = p
+    return fmus
+
+
 def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (), source: str | None = None) -> Scenario:
     """Read and validate a scenario file.
 
@@ -249,95 +358,21 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
         raise ScenarioError(str(path), "", None, catalog.not_found("scenario"))
     path, label = found
     label = source = source if source is not None else label
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise ScenarioError(source, "", None, f"cannot be read: {e.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ScenarioError(source, "", None, f"not valid TOML: {e}") from None
+    raw = read_toml(path, source, ScenarioError)[1]
     for o in overrides:
         _set_override(raw, o, source)
     if overrides:
         source = f"{source} (with --set {' '.join(overrides)})"
-    for k, v in raw.items():
-        if k not in _TOP_KEYS:
-            raise ScenarioError(source, k, v, f"unknown key (expected one of {sorted(_TOP_KEYS)})")
-        if k != "description" and not isinstance(v, dict):
-            raise ScenarioError(source, k, v, "expected a table")
-    description = raw.get("description", "")
-    if not isinstance(description, str):
-        raise ScenarioError(source, "description", description, "expected a string")
-
-    sim = raw.get("simulation", {})
-    for k, v in sim.items():
-        if k not in _SIM_KEYS:
-            raise ScenarioError(source, f"simulation.{k}", v, f"unknown key (expected one of {sorted(_SIM_KEYS)})")
-    start = _number(source, "simulation.start", sim.get("start", 0.0))
-    if "stop" not in sim:
-        raise ScenarioError(source, "simulation.stop", None, "missing")
-    stop = _number(source, "simulation.stop", sim["stop"])
-    if stop <= start:
-        raise ScenarioError(source, "simulation.stop", stop, f"must be > simulation.start = {start:g}")
-    step = _number(source, "simulation.step", sim.get("step", 1e-3), positive=True)
-    if step > stop - start:
-        raise ScenarioError(source, "simulation.step", step, f"must be <= stop - start = {stop - start:g}")
-    laws = sim.get("laws", ["ftc"])
-    if isinstance(laws, str):
-        laws = [laws]
-    if not isinstance(laws, list) or not laws or any(l not in LAWS for l in laws) or len(set(laws)) != len(laws):
-        raise ScenarioError(source, "simulation.laws", laws, f"expected a list of distinct names from {list(LAWS)}")
-    coupling = sim.get("coupling", "gauss-seidel")
-    if coupling not in COUPLINGS:
-        raise ScenarioError(source, "simulation.coupling", coupling, f"expected one of {list(COUPLINGS)}")
-
+    description = read_header(raw, source, _TOP_KEYS, ScenarioError, tables=True)
+    start, stop, step, laws, coupling = _simulation(source, raw.get("simulation", {}))
     values = {c.name: _params(source, c.section, c.block.table(), _flatten(raw.get(c.section, {})))
               for c in LOOP.components if c.name != CONTROLLER}
-    controller_given = _flatten(raw.get(CONTROLLER, {}))
-    if "law" in controller_given:
-        raise ScenarioError(source, "controller.law", controller_given["law"], "set the laws in simulation.laws")
-    for k, v in controller_given.items():
-        if k.startswith("reference."):
-            raise ScenarioError(source, f"controller.{k}", v, "set the reference in the [reference] table")
-    ref_given = _flatten(raw.get("reference", {}))
-    per_law = {law: {k.split(".", 1)[1]: v for k, v in controller_given.items() if k.split(".", 1)[0] == law}
-               for law in LAWS}
-    controller_given = {k: v for k, v in controller_given.items() if k.split(".", 1)[0] not in LAWS}
-    law_values = {}
-    for law, given in per_law.items():
-        for k, v in given.items():
-            if k == "law" or k.startswith(("reference.", "limits.", "nominal.")):
-                raise ScenarioError(source, f"controller.{law}.{k}", v,
-                                    "a law's own table holds gains only; set this in [controller] or [reference]")
-        if given:
-            checked = _params(source, f"controller.{law}", CONTROLLER_TABLE, given)
-            law_values[law] = {k: checked[k] for k in given}
-    controller_values = _params(source, "controller", CONTROLLER_TABLE, controller_given)
-    reference_values = _params(source, "reference", CONTROLLER_TABLE, ref_given, rename=lambda k: f"reference.{k}")
-    if reference_values["reference.kind"] == REFERENCE_KINDS["external"]:  # given by name or by its code
-        raise ScenarioError(source, "reference.kind", ref_given.get("kind"), "a scenario needs a built-in reference")
-    controller_values.update({k: v for k, v in reference_values.items() if k.startswith("reference.")})
-    controller_values.pop("law")
-    # the constrained law believes the actuator block's limits unless [controller.limits] says otherwise
-    for actuator in ACTUATORS:
-        for limit, fault_key in (("u_max", "u_max"), ("rate", "rate_limit.rate")):
-            if f"limits.{actuator}.{limit}" not in controller_given:
-                controller_values[f"limits.{actuator}.{limit}"] = values["faults"][f"{actuator}.{fault_key}"]
-    values[CONTROLLER] = controller_values
-
+    values[CONTROLLER], law_values = _controller(source, raw, values["faults"])
     metrics = _metrics(source, raw.get("metrics", {}))
-    fmus = {}
-    for k, v in raw.get("fmus", {}).items():
-        if k not in LOOP.names:
-            raise ScenarioError(source, f"fmus.{k}", v, f"unknown key (expected one of {LOOP.names})")
-        if not isinstance(v, str):
-            raise ScenarioError(source, f"fmus.{k}", v, "expected a path")
-        p = (path.parent / v).resolve()
-        if not p.is_file():
-            raise ScenarioError(source, f"fmus.{k}", v, f"no such FMU ({p})")
-        fmus[k] = p
+    fmus = _fmus(source, raw.get("fmus", {}), path.parent)
 
-    scenario = Scenario(path=path, source=label, name=path.stem, description=description, start=start, stop=stop, step=step,
-                        laws=tuple(laws), coupling=coupling, values=values, metrics=metrics, fmus=fmus,
+    scenario = Scenario(path=path, source=label, name=path.stem, description=description, start=start, stop=stop,
+                        step=step, laws=tuple(laws), coupling=coupling, values=values, metrics=metrics, fmus=fmus,
                         law_values=law_values)
     # Cross-field checks of the blocks (cavity geometry, fault windows), naming the key that caused them.
     checks = [(f"{c.section}.", lambda name=c.name: scenario.config(name)) for c in LOOP.components

@@ -33,8 +33,8 @@ import numpy as np
 
 from .loop import Diverged, simulate
 from .metrics import tracking_errors, window_max
-from .scenario import load_scenario
 from .model.parameters import ACTIVE_SPECS
+from .scenario import load_scenario
 
 #: the shipped scenario the gains are tuned on (a name or a path, as load_scenario takes)
 DEFAULT_SCENARIO = "limits_step_faults"
@@ -163,7 +163,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.tu
 
     def report(checks) -> bool:
         for name, f, err in checks:
-            print(f"  {name} x {f:g}: " + ("LEFT THE ENVELOPE" if err == math.inf else f"max|e_z| 8-20 s = {err:.3e} m"))
+            print(f"  {name} x {f:g}: "
+                  + ("LEFT THE ENVELOPE" if err == math.inf else f"max|e_z| 8-20 s = {err:.3e} m"))
         return all(err < math.inf for _, _, err in checks)
 
     if args.robustness:

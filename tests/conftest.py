@@ -2,7 +2,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from paths import ROOT, SCENARIOS  # noqa: F401 - SCENARIOS for the tests that import it from here
 
 if str(ROOT) not in sys.path:

@@ -12,8 +12,8 @@ import time
 from pathlib import Path
 
 import pytest
-
 from paths import ROOT
+
 from supercav_cosim.campaign import CampaignError, case_id, cases, load_campaign, run_campaign, wilson
 
 BASE = ROOT / "scenarios" / "paper_step_faults.toml"

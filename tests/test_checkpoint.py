@@ -9,10 +9,9 @@ import zipfile
 from pathlib import Path
 
 import pytest
-
 from paths import ROOT
-from supercav_cosim.cosim.checkpoint import Checkpoint, read_file, write_file
 
+from supercav_cosim.cosim.checkpoint import Checkpoint, read_file, write_file
 
 
 def _run(tmp, fmus, *args):

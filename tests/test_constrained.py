@@ -10,9 +10,16 @@ from hypothesis import strategies as st
 from supercav_cosim.loop import simulate
 from supercav_cosim.metrics import tracking_errors
 from supercav_cosim.model.blocks import ControllerBlock
-from supercav_cosim.model.control import (ActuatorLimits, ControlGains, FilterMemory, adaptive_ftc_control,
-                                          advance_filter_memory, command_filter, compensator_rate,
-                                          constrained_ftc_control)
+from supercav_cosim.model.control import (
+    ActuatorLimits,
+    ControlGains,
+    FilterMemory,
+    adaptive_ftc_control,
+    advance_filter_memory,
+    command_filter,
+    compensator_rate,
+    constrained_ftc_control,
+)
 from supercav_cosim.model.nominal import NominalModel
 from supercav_cosim.model.reference import ReferenceConfig, reference_sample
 from supercav_cosim.model.vehicle import VehicleParams
@@ -79,7 +86,7 @@ def test_compensated_errors_follow_the_derived_dynamics(ref):
         chi1, chi2 = tuple(rng.normal(0, 0.05, 2)), tuple(rng.normal(0, 0.5, 2))
         memory = FilterMemory(tuple(rng.uniform(-0.2, 0.2, 2)), t - 1e-3, chi1, chi2)
 
-        def sample(xx, tt):
+        def sample(xx, tt, memory=memory, t=t):
             return constrained_ftc_control(tuple(xx), reference_sample(ref, tt, 75.0), MODEL, GAINS, rho_hat,
                                            memory, LIMITS, t)
 
@@ -140,7 +147,8 @@ def test_first_sample_takes_the_direction_kept_command_then_the_rate_limit_holds
 def test_controller_limits_default_to_the_actuator_block_and_a_limits_table_overrides(tmp_path):
     s = load_scenario(LIMITS_SCENARIO)
     cfg = s.controller("ftc_constrained")
-    assert cfg.limits.u_max == (s.config("faults").fin.u_max, s.config("faults").cavitator.u_max) == (math.radians(25), math.radians(15))
+    faults = s.config("faults")
+    assert cfg.limits.u_max == (faults.fin.u_max, faults.cavitator.u_max) == (math.radians(25), math.radians(15))
     assert cfg.limits.rate == (s.config("faults").fin.rate, s.config("faults").cavitator.rate)
     s = load_scenario(LIMITS_SCENARIO, ["controller.limits.fin.u_max=0.3", "controller.limits.cavitator.rate=1.0"])
     cfg = s.controller("ftc_constrained")
@@ -226,7 +234,8 @@ def test_without_actuator_limits_no_worse_than_twice_the_paper_ftc_after_the_fau
     path = scenario_dir() / f"{name}.toml"
     onset = load_scenario(path).fault_onset
     s = load_scenario(path, sets)
-    assert s.config("faults").fin.u_max == math.inf and s.controller("ftc_constrained").limits.u_max[0] == math.radians(25)
+    assert s.config("faults").fin.u_max == math.inf
+    assert s.controller("ftc_constrained").limits.u_max[0] == math.radians(25)
     ftc = case_error(path, "ftc", [], onset)
     mine = case_error(path, "ftc_constrained", sets, onset)
     assert mine <= 2.0 * ftc

@@ -5,9 +5,18 @@ import numpy as np
 import pytest
 
 from supercav_cosim.model.blocks import ControllerBlock
-from supercav_cosim.model.control import (ControlGains, FilterMemory, adaptive_ftc_control, adaptive_gain, adaptive_update_rate,
-                                          advance_adaptation, backstepping_control, lyapunov_v1, switching_term,
-                                          virtual_control)
+from supercav_cosim.model.control import (
+    ControlGains,
+    FilterMemory,
+    adaptive_ftc_control,
+    adaptive_gain,
+    adaptive_update_rate,
+    advance_adaptation,
+    backstepping_control,
+    lyapunov_v1,
+    switching_term,
+    virtual_control,
+)
 from supercav_cosim.model.nominal import NominalModel
 from supercav_cosim.model.reference import ReferenceConfig, reference_sample
 from supercav_cosim.model.vehicle import VehicleParams, matvec2

@@ -5,8 +5,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from paths import ROOT
+
 from supercav_cosim.cosim.master import run_system
 from supercav_cosim.cosim.system import Component, Connection, CosimError, System
 from supercav_cosim.loop import COLUMNS, loop_system, simulate

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from paths import ROOT
+
 from supercav_cosim.scenario import load_scenario
 
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))

@@ -8,17 +8,17 @@ over both in test_runtime.py, test_threads.py and test_hardening.py."""
 import ctypes
 import re
 import zipfile
-from xml.etree import ElementTree as ET
 from pathlib import Path
+from xml.etree import ElementTree as ET
 
 import fmpy
 import numpy as np
 import pytest
+from fmi_helpers import BLOCKS, FMI3_ERROR, FMI3_OK, MODELS, Instance3
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
-
 from paths import ROOT
-from fmi_helpers import BLOCKS, FMI3_ERROR, FMI3_OK, MODELS, Instance3
+
 from supercav_cosim.build import write_system_files
 from supercav_cosim.fmi.build import has_fault_windows
 from supercav_cosim.run import run_scenario

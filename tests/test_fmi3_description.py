@@ -2,11 +2,11 @@
 part): valid against the FMI 3.0 schema (fmpy's validation), value references unique with one independent
 variable, and the same declarations as the FMI 2.0 FMU built from the same block."""
 import pytest
+from fmi_helpers import BLOCKS, MODELS
 from fmpy import read_model_description
 
-from fmi_helpers import BLOCKS, MODELS
-from supercav_cosim.fmi.model_description3 import model_description3
 from supercav_cosim import __version__
+from supercav_cosim.fmi.model_description3 import model_description3
 from supercav_cosim.fmi.slave import AUTHOR, LICENSE, LOG_CATEGORIES
 
 TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}

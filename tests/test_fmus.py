@@ -9,19 +9,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmi_helpers import BLOCKS, FMI_VERSIONS, MODELS, Instance
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
-
 from paths import ROOT
-from fmi_helpers import BLOCKS, FMI_VERSIONS, MODELS, Instance
+
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
 from supercav_cosim.fmus import fmus_are_current
 from supercav_cosim.loop import simulate
 from supercav_cosim.model.plant import rk4_step
 from supercav_cosim.model.vehicle import VehicleParams
 from supercav_cosim.scenario import load_scenario
-
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -144,7 +143,8 @@ def run_c_host(c_host, fmu, *commands):
 
 
 def _gets(stdout):
-    return {int(p[1]): (int(p[2]), float(p[3])) for p in (l.split() for l in stdout.splitlines()) if p[0] == "get"}
+    return {int(p[1]): (int(p[2]), float(p[3])) for p in (line.split() for line in stdout.splitlines())
+            if p[0] == "get"}
 
 
 def test_stock_export_library_alone_fails_in_a_c_host(fmus, c_host):
@@ -168,7 +168,8 @@ def test_plant_runs_in_a_c_host(fmus_of, version, c_host):
     fmus = fmus_of[version]
     vr = {v.name: v.valueReference for v in read_model_description(str(fmus["SupercavitatingVehicle"])).modelVariables}
     r, _ = run_c_host(c_host, fmus["SupercavitatingVehicle"], "instantiate", "p", "set", vr["theta0"], -0.0174533,
-                      "set", vr["w0"], 3.0, "set", vr["q0"], 0.0174533, "init", 0, "set", vr["delta_f"], 0.1, "set", vr["delta_c"], -0.03,
+                      "set", vr["w0"], 3.0, "set", vr["q0"], 0.0174533, "init", 0, "set", vr["delta_f"], 0.1,
+                      "set", vr["delta_c"], -0.03,
                       "step", 50, 0.01, *sum((["get", vr[n]] for n in ("z", "theta", "w", "q")), []), "free")
     assert r.returncode == 0, r.stdout + r.stderr
     assert f"dlopen ok fmi{version}" in r.stdout and "step 0" in r.stdout
@@ -400,8 +401,8 @@ def test_fmus_load_one_after_another_in_a_fresh_process(fmus):
 
 def _child_error(stderr: str) -> str:
     """The child's own error (its traceback) out of valgrind's report, else the report's end."""
-    lines = [l for l in stderr.splitlines() if not l.startswith("==")]
-    start = next((i for i, l in enumerate(lines) if l.startswith("Traceback")), None)
+    lines = [line for line in stderr.splitlines() if not line.startswith("==")]
+    start = next((i for i, line in enumerate(lines) if line.startswith("Traceback")), None)
     return "\n".join(lines[start:]) if start is not None else stderr[-3000:]
 
 

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-
-from paths import ROOT
 from fmi_helpers import FMI_VERSIONS, MODELS, Instance, Instance3
+from fmpy import extract, read_model_description
+from paths import ROOT
+
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
 from supercav_cosim.loop import Diverged, simulate
 from supercav_cosim.scenario import load_scenario
@@ -162,8 +162,8 @@ def test_run_writes_everything_and_exits_3_when_a_vehicle_diverges(tmp_path, fmu
                        timeout=300)
     assert r.returncode == 3, r.stderr
     assert "Traceback" not in r.stderr
-    lines = [l for l in r.stderr.splitlines() if l.startswith("diverged:")]
-    assert len(lines) == 2 and all("immersion h" in l for l in lines), r.stderr
+    lines = [line for line in r.stderr.splitlines() if line.startswith("diverged:")]
+    assert len(lines) == 2 and all("immersion h" in line for line in lines), r.stderr
     m = json.loads((tmp_path / "paper_step_faults" / "metrics.json").read_text())
     for law in ("ftc", "backstepping"):
         entry = m["laws"][law]
@@ -246,7 +246,7 @@ def _refused_instantiation(md, guid: str, unzipped: str, version: int) -> list[s
     logged (an FMI 2.0 message is a format string, '%' doubled, which fmpy passes on unformatted)."""
     logged = []
     if version == 2:
-        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+        from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
         fmu = FMU2Slave(guid=guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
                         instanceName="x")
         logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message: logged.append(message.decode()))

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from paths import ROOT
+
 from supercav_cosim.build import write_system_files
 from supercav_cosim.cosim.master import run_system
 from supercav_cosim.cosim.ssp import read_ssp, validate_ssd
@@ -104,7 +104,7 @@ def _libcosim_run(execution, stop):
     out = {k: [] for k in refs}
     times = []
     steps = round(stop / H)
-    for k in range(steps):
+    for _ in range(steps):
         assert execution.step()
         times.append(execution.status().current_time * 1e-9)
         for name, (i, vr) in refs.items():
@@ -154,7 +154,8 @@ def test_a_user_built_plant_in_the_ssp_still_runs_in_libcosim(system_dir, tmp_pa
         "",
         "class UserPlant(PlantBlock):",
         "    PARAMETERS = [ParameterSpec('hull_id', float, 7.0, 'A parameter of the user, first in the list')] + [",
-        "        ParameterSpec(**{**s.__dict__, 'default': 2.1}) if s.name == 'm' else s for s in PlantBlock.PARAMETERS]",
+        "        ParameterSpec(**{**s.__dict__, 'default': 2.1}) if s.name == 'm' else s "
+        "for s in PlantBlock.PARAMETERS]",
         "",
         "    @classmethod",
         "    def configure(cls, values):",

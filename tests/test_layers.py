@@ -6,7 +6,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from paths import ROOT
 
 PACKAGE = ROOT / "supercav_cosim"
@@ -124,3 +123,29 @@ def test_the_tests_take_the_repository_root_from_one_place():
     again = [p.name for p in sorted((ROOT / "tests").rglob("*.py"))
              if p.name != "paths.py" and computed in p.read_text(encoding="utf-8")]
     assert again == []
+
+
+#: the longest a function of the package may run, docstring not counted (issue 23)
+MAX_FUNCTION_LINES = 60
+
+
+def _body_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
+    """Lines from the first statement after the docstring to the function's last line."""
+    body = node.body
+    if len(body) > 1 and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
+            and isinstance(body[0].value.value, str):
+        body = body[1:]
+    return node.end_lineno - body[0].lineno + 1
+
+
+def test_the_line_count_leaves_out_the_docstring_only():
+    source = 'def f():\n    """One\n    two."""\n    a = 1\n\n    return a\n'
+    assert _body_lines(ast.parse(source).body[0]) == 3          # a = 1, the blank line, return a
+    assert _body_lines(ast.parse("def g(): pass").body[0]) == 1
+
+
+def test_no_function_in_the_package_runs_past_60_lines():
+    long = [f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({_body_lines(node)} lines)"
+            for path in MODULES.values() for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and _body_lines(node) > MAX_FUNCTION_LINES]
+    assert long == []

@@ -6,8 +6,8 @@ import sys
 
 import numpy as np
 import pytest
-
 from paths import ROOT
+
 from supercav_cosim import metrics, results
 from supercav_cosim.cosim.trajectory import Trajectory
 from supercav_cosim.loop import simulate
@@ -110,7 +110,8 @@ def test_cli_writes_csv_and_metrics(tmp_path):
     ftc = m["laws"]["ftc"]
     assert ftc["fault_onset"] == 5.0 and set(ftc["final_error"]) == {"z", "theta", "w", "q"}
     assert [w["window"] for w in ftc["max_abs_error"]] == [[5.0, 6.0]]
-    assert ftc["peak_deflection"]["controller.delta_f_cmd"] == pytest.approx(np.max(np.abs(tr["controller.delta_f_cmd"])))
+    peak = np.max(np.abs(tr["controller.delta_f_cmd"]))
+    assert ftc["peak_deflection"]["controller.delta_f_cmd"] == pytest.approx(peak)
     assert ftc["finite"] is True
 
 

@@ -4,10 +4,11 @@ them; instances do not share them."""
 import math
 
 import pytest
+from fmi_helpers import BLOCKS, Instance
 from fmpy.fmi1 import FMICallException
 
-from fmi_helpers import BLOCKS, Instance
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR
+
 PARAMS = {"SupercavitatingVehicle": {"theta0": -0.0174533, "w0": 3.0, "q0": 0.0174533, "substeps": 2},
           "AdaptiveFTCController": {"reference.z": -1.0, "boundary_layer": 0.01},
           "ActuatorFaultInjector": {"fin.u_max": 0.5, "fin.rate_limit.rate": 3.0, "cavitator.stuck.enabled": True,

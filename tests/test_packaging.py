@@ -11,8 +11,8 @@ import zipfile
 
 import pytest
 from fmpy import read_model_description
-
 from paths import ROOT
+
 from supercav_cosim.catalog import shipped
 from supercav_cosim.loop_description import LOOP
 from supercav_cosim.report import wrapped_title
@@ -89,7 +89,8 @@ def test_one_version_string(installed, fmus, fmus3):
     r = _run([python, "-c", "import importlib.metadata as m; print(m.version('supercav-cosim'))"], installed[2])
     assert r.stdout.strip() == supercav_cosim.__version__, r.stderr
     md = read_model_description(str(fmus["SupercavitatingVehicle"]))
-    assert md.version == supercav_cosim.__version__ == read_model_description(str(fmus3["SupercavitatingVehicle"])).version
+    md3 = read_model_description(str(fmus3["SupercavitatingVehicle"]))
+    assert md.version == supercav_cosim.__version__ == md3.version
     assert md.version and f"supercav-cosim {supercav_cosim.__version__}" in md.generationTool
     assert sum(p.read_text(encoding="utf-8").count(f'"{supercav_cosim.__version__}"')
                for p in (ROOT / "supercav_cosim").rglob("*.py")) == 1   # the literal appears once
@@ -136,7 +137,8 @@ def test_installed_commands_find_their_shipped_inputs(installed, tmp_path):
             "from supercav_cosim.scenario import load_scenario\n"
             "for c in ('fault_grid', 'limits_fault_grid', 'monte_carlo', 'limits_monte_carlo'):\n"
             "    assert load_campaign(c).scenario_source in ('paper_step_faults', 'limits_step_faults'), c\n"
-            "for s in (build.DEFAULT_SCENARIO, tuning.DEFAULT_SCENARIO, beyond.LIMITS_SCENARIO, *report.PAPER_SCENARIOS):\n"
+            "for s in (build.DEFAULT_SCENARIO, tuning.DEFAULT_SCENARIO, beyond.LIMITS_SCENARIO,\n"
+            "          *report.PAPER_SCENARIOS):\n"
             "    load_scenario(s)\n")
     r = _run([python, "-c", code], empty)
     assert r.returncode == 0, r.stderr
@@ -198,7 +200,7 @@ def test_the_listing_shows_every_shipped_scenario_and_campaign_with_its_descript
     assert r.returncode == 0, r.stderr
     for kind in ("scenario", "campaign"):
         for name in shipped(kind):
-            line = next(l for l in r.stdout.splitlines() if l.split()[:1] == [name])
+            line = next(row for row in r.stdout.splitlines() if row.split()[:1] == [name])
             assert len(line.split()) > 3, line   # a description follows the name
 
 
@@ -280,9 +282,9 @@ def test_a_grid_case_reports_each_fault_s_onset():
 
 
 def test_a_grid_case_s_row_says_each_fault_s_onset():
-    from supercav_cosim.campaign import _flatten
-    from supercav_cosim.metrics import law_metrics
+    from supercav_cosim.campaign_run import _flatten
     from supercav_cosim.loop import simulate
+    from supercav_cosim.metrics import law_metrics
     from supercav_cosim.scenario import load_scenario
     s = load_scenario("limits_step_faults",
                       ["faults.fin.effectiveness.onset=10.0", "simulation.stop=0.01", 'simulation.laws=["ftc"]'])
@@ -300,6 +302,7 @@ def test_a_figure_title_is_wrapped_not_cut():
 
 def test_run_plot_marks_the_fault_onset_of_limits_step_faults_at_5_s(tmp_path, monkeypatch):
     import matplotlib.axes
+
     from supercav_cosim.loop import simulate
     from supercav_cosim.report import scenario_figure
     from supercav_cosim.scenario import load_scenario
@@ -343,6 +346,6 @@ def test_the_readme_quick_start_runs_as_written_in_the_installed_package(install
 
 def test_the_readme_tells_no_history():
     text = (ROOT / "README.md").read_text(encoding="utf-8")
-    history = re.findall(r"(?i)\b(?:before issue|after issue|issue \d+|this session|used to|was \d[\d.]* ?(?:us|MB|s)\b)",
-                         text)
+    history = re.findall(r"(?i)\b(?:before issue|after issue|issue \d+|this session|used to"
+                         r"|was \d[\d.]* ?(?:us|MB|s)\b)", text)
     assert history == []

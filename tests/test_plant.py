@@ -4,9 +4,18 @@ import math
 import pytest
 
 from supercav_cosim.model.blocks import PlantBlock
-from supercav_cosim.model.plant import (cavitator_angle_of_attack, cavitator_force, dive_plane_derivatives, fin_force,
-                                        gravity_force, planing_angle, planing_force, planing_immersion, plant_outputs,
-                                        rk4_step)
+from supercav_cosim.model.plant import (
+    cavitator_angle_of_attack,
+    cavitator_force,
+    dive_plane_derivatives,
+    fin_force,
+    gravity_force,
+    planing_angle,
+    planing_force,
+    planing_immersion,
+    plant_outputs,
+    rk4_step,
+)
 from supercav_cosim.model.vehicle import VehicleParams
 
 P = VehicleParams()

@@ -8,14 +8,14 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from fmi_helpers import BLOCKS
 from fmpy import extract, read_model_description
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
 from paths import ROOT
+
 from supercav_cosim import run
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
-from fmi_helpers import BLOCKS
 from supercav_cosim.loop_description import LOOP
 from supercav_cosim.model.blocks import ControllerBlock
 
@@ -105,7 +105,7 @@ def test_a_generated_scenario_runs_or_gives_one_line_and_exit_2(tmp_path_factory
         assert not out.exists() or not any(out.iterdir())
     else:
         assert (out / "fuzz" / "metrics.json").is_file()
-        assert all(l.startswith("diverged:") for l in lines), err.getvalue()
+        assert all(line.startswith("diverged:") for line in lines), err.getvalue()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -172,7 +172,7 @@ def _host(c_host, d, md, cmds):
     args += [a for c in cmds for a in c] + ["free"]
     r = subprocess.run(args, capture_output=True, text=True, timeout=120, env={"PATH": "/usr/bin:/bin"})
     assert r.returncode == 0 and r.stdout.rstrip().endswith("free"), (r.returncode, r.stdout[-3000:], r.stderr[-2000:])
-    return [l.split() for l in r.stdout.splitlines() if not l.startswith(("log ", "dlopen"))][1:-1]
+    return [line.split() for line in r.stdout.splitlines() if not line.startswith(("log ", "dlopen"))][1:-1]
 
 
 def _epilogue(md, block):

@@ -14,10 +14,10 @@ def test_report_writes_figures_and_claims(tmp_path):
     assert len(pngs) == 12 and pngs[0].startswith("fig05_06") and pngs[-1].startswith("fig24")
     assert all((tmp_path / p).stat().st_size > 10_000 for p in pngs)
     text = (tmp_path / "REPRODUCTION.md").read_text()
-    rows = [l for l in text.splitlines() if re.match(r"\| [0-9]", l)]
+    rows = [line for line in text.splitlines() if re.match(r"\| [0-9]", line)]
     assert len(rows) >= 9
-    assert all(l.rstrip().endswith(("reproduced |", "x the claim) |", "later) |", "partly |")) for l in rows)
+    assert all(line.rstrip().endswith(("reproduced |", "x the claim) |", "later) |", "partly |")) for line in rows)
     # the FTC-versus-backstepping claim is supported by the project's numbers (tests/test_monolithic.py)
-    assert any("tracks better" in l and l.rstrip().endswith("| reproduced |") for l in rows)
+    assert any("tracks better" in line and line.rstrip().endswith("| reproduced |") for line in rows)
     for png in pngs:
         assert f"]({png})" in text

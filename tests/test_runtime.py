@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-
-from paths import ROOT
 from fmi_helpers import FMI_VERSIONS, MODELS
+from fmpy import extract, read_model_description
+from paths import ROOT
+
 from supercav_cosim.model.blocks import ControllerBlock, FaultBlock, PlantBlock, SensorBlock
 
 #: per FMU: its block, parameters (Real, Integer, Boolean) and inputs set in the hosts, the outputs compared

@@ -13,13 +13,16 @@ from pathlib import Path
 
 import pytest
 from hypothesis import settings
-
 from paths import ROOT
-from supercav_cosim.fmi.build import SHIM_CFLAGS_VARIABLE
-from test_fmus import (test_controller_and_faults_run_in_a_c_host,  # noqa: F401 - collected here
-                       test_nan_input_in_a_c_host_is_an_error_that_is_logged, test_plant_runs_in_a_c_host)
+from test_fmus import (  # noqa: F401 - collected here
+    test_controller_and_faults_run_in_a_c_host,
+    test_nan_input_in_a_c_host_is_an_error_that_is_logged,
+    test_plant_runs_in_a_c_host,
+)
 from test_properties import test_random_fmi_call_sequences_get_the_state_machines_answers, unzipped  # noqa: F401
 from test_threads import test_threads_give_the_sequential_results_bit_for_bit  # noqa: F401
+
+from supercav_cosim.fmi.build import SHIM_CFLAGS_VARIABLE
 
 #: 10 random call sequences an FMU here (test_properties' "suite" profile: 40): a sanitized host runs about
 #: 3 x slower.  SUPERCAV_HYPOTHESIS_PROFILE=nightly still runs 800.

@@ -3,8 +3,8 @@ import subprocess
 import sys
 
 import pytest
-
 from paths import ROOT
+
 from supercav_cosim.scenario import ScenarioError, load_scenario
 
 GOOD = """

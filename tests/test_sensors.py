@@ -10,16 +10,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import read_model_description, simulate_fmu
-
-from paths import ROOT
 from fmi_helpers import Instance
+from fmpy import read_model_description, simulate_fmu
+from paths import ROOT
+
 from supercav_cosim.campaign import cases, load_campaign, overrides
 from supercav_cosim.loop import simulate
 from supercav_cosim.loop_description import LOOP
 from supercav_cosim.model.blocks import SensorBlock
-from supercav_cosim.model.sensors import SignalFaults, measured_value, standard_normal
 from supercav_cosim.model.faults import Oscillation, Window
+from supercav_cosim.model.sensors import SignalFaults, measured_value, standard_normal
 from supercav_cosim.scenario import ScenarioError, load_scenario
 
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
@@ -270,6 +270,7 @@ def test_a_bad_sensor_key_exits_2_with_one_line_and_writes_nothing(tmp_path):
 
 def test_a_nan_input_to_the_sensor_fmu_is_fmi2_error(fmus):
     from fmpy.fmi1 import FMICallException
+
     from supercav_cosim.cosim.fmi2 import FMI2_ERROR
     inst = Instance(fmus["SensorFaultInjector"])
     inst.initialize()
@@ -300,7 +301,8 @@ def test_a_sweep_is_validated_like_a_grid(tmp_path):
     for body, key, reason in [
             ('[sweep]\n"sensors.theta.noise.std" = [-1.0]\n', "sweep.sensors.theta.noise.std", "must be >= 0"),
             ('[sweep]\n"sensors.theta.noise.std" = []\n', "sweep.sensors.theta.noise.std", "non-empty list"),
-            ('[grid]\n"plant.sigma" = [0.03]\n[sweep]\n"plant.sigma" = [0.031]\n', "sweep.plant.sigma", "also in [grid]"),
+            ('[grid]\n"plant.sigma" = [0.03]\n[sweep]\n"plant.sigma" = [0.031]\n', "sweep.plant.sigma",
+             "also in [grid]"),
             ('[sweep]\n"plant.sigma" = [0.031]\n[sweep.with]\n"plant.sigma" = 0.03\n', "sweep.with.plant.sigma",
              "also swept"),
             ('[sweep]\n"plant.sigma" = [0.031]\n[sweep.with]\n"sensors.z.spike.enabled" = true\n',

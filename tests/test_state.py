@@ -9,9 +9,9 @@ import subprocess
 import sys
 
 import pytest
-
-from paths import ROOT
 from fmi_helpers import MODELS, Instance
+from paths import ROOT
+
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
 
 HEADER = 104   # fmu_shim.c STATE_HEADER_BYTES

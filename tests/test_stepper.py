@@ -12,8 +12,8 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
-
 from paths import ROOT
+
 from supercav_cosim.cosim import stepper
 from supercav_cosim.cosim.master import run_system
 from supercav_cosim.cosim.system import CosimError

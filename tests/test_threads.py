@@ -5,10 +5,9 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from fmpy import extract, read_model_description
-
-from paths import ROOT
 from fmi_helpers import FMI_VERSIONS, MODELS
+from fmpy import extract, read_model_description
+from paths import ROOT
 
 INPUTS = {"SupercavitatingVehicle": {"delta_f": 0.02, "delta_c": -0.01},
           "AdaptiveFTCController": {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02},

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from supercav_cosim.campaign import _flatten
+from supercav_cosim.campaign_run import _flatten
 from supercav_cosim.loop import simulate
 from supercav_cosim.metrics import command_quality, law_metrics
 from supercav_cosim.run import run_scenario

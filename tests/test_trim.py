@@ -6,8 +6,8 @@ import subprocess
 import sys
 
 import pytest
-
 from paths import ROOT
+
 from supercav_cosim.model.plant import dive_plane_derivatives, planing_immersion
 from supercav_cosim.model.trim import level_trim, level_trims
 from supercav_cosim.model.vehicle import VehicleParams

@@ -47,11 +47,11 @@ from typing import Sequence
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi3 import FMU3Slave
 
-from .fmi2 import FMI2_DISCARD, FMI2_OK, FmiCallError, check_status
 from .checkpoint import Checkpoint, CheckpointError, system_key
+from .fmi2 import FMI2_DISCARD, FMI2_OK, FmiCallError, check_status
 from .stepper import CStepper
 from .system import Component, CosimError, StepFailed, System
 from .timegrid import communication_points
@@ -411,27 +411,12 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
         Bad wiring (an unknown component or variable, duplicate names), a missing FMU, or another FMI call that
         returned fmi2Discard or worse (:class:`~.fmi2.FmiCallError`, with the FMUs' last logged messages).
     """
-    if coupling not in ("gauss-seidel", "jacobi"):
-        raise CosimError(f"unknown coupling {coupling!r}")
-    if master not in MASTERS:
-        raise CosimError(f"unknown master {master!r} (expected one of {MASTERS})")
-    if (checkpoint_at is not None or resume is not None) and master != "c":
-        raise CosimError("checkpoints are taken and resumed by the C master (master 'c')")
-    names = [c.name for c in system.components]
-    if len(set(names)) != len(names):
-        raise CosimError(f"duplicate component names in {names}")
+    _check_run_options(system, coupling, master, checkpoint_at is not None or resume is not None)
     grid = communication_points(start, stop, step, events)
     messages: list[str] = []
     insts: dict[str, _Instance] = {}
     try:
-        for comp in system.components:
-            insts[comp.name] = _instance(comp, messages)
-        for c in system.connections:
-            for side, causality, var in ((c.source, "output", c.output), (c.target, "input", c.input)):
-                if side not in insts:
-                    raise CosimError(f"connection {c.source}.{c.output} -> {c.target}.{c.input}: "
-                                     f"no component {side!r}")
-                insts[side].var(var, causality)
+        _load_instances(system, messages, insts)
         if record is None:
             record = [f"{n}.{v.name}" for n, i in insts.items() for v in i.md.modelVariables
                       if v.causality == "output"]
@@ -453,6 +438,32 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
         for inst in insts.values():
             # an FMU in an error state may refuse to terminate (its status is not checked); it is freed anyway
             inst.release()
+
+
+def _check_run_options(system: System, coupling: str, master: str, checkpoints: bool) -> None:
+    """:func:`run_system`'s options and the components' names, before anything is loaded."""
+    if coupling not in ("gauss-seidel", "jacobi"):
+        raise CosimError(f"unknown coupling {coupling!r}")
+    if master not in MASTERS:
+        raise CosimError(f"unknown master {master!r} (expected one of {MASTERS})")
+    if checkpoints and master != "c":
+        raise CosimError("checkpoints are taken and resumed by the C master (master 'c')")
+    names = [c.name for c in system.components]
+    if len(set(names)) != len(names):
+        raise CosimError(f"duplicate component names in {names}")
+
+
+def _load_instances(system: System, messages: list[str], insts: dict[str, _Instance]) -> None:
+    """Each component's FMU instantiated into ``insts`` (filled as they load, so that the caller frees those
+    loaded when one fails), and each connection's variables looked up."""
+    for comp in system.components:
+        insts[comp.name] = _instance(comp, messages)
+    for c in system.connections:
+        for side, causality, var in ((c.source, "output", c.output), (c.target, "input", c.input)):
+            if side not in insts:
+                raise CosimError(f"connection {c.source}.{c.output} -> {c.target}.{c.input}: "
+                                 f"no component {side!r}")
+            insts[side].var(var, causality)
 
 
 def _run(insts: dict[str, _Instance], system: System, grid: list[float], coupling: str, record: list[str],
@@ -493,7 +504,7 @@ def _wire(insts: dict[str, _Instance], system: System, record: list[str]) -> tup
     # connection copy plan: (source instance, index in its output buffer, target instance, index in input buffer)
     plan = [(insts[c.source], reads[c.source].index(c.output), insts[c.target], i)
             for n in insts for i, c in enumerate(cn for cn in system.connections if cn.target == n)]
-    for n, inst in insts.items():
+    for inst in insts.values():
         inst.sources = [(src.out_val, si, ti) for src, si, target, ti in plan if target is inst]
     return reads, bools
 
@@ -515,35 +526,42 @@ def _initialise(order: list[_Instance], grid: list[float]) -> None:
         inst.read_outputs()
 
 
-def _step_in_python(order, grid, coupling, record, reads, bools, ticker, interrupt, stats) -> Trajectory:
-    """The stepping loop of :func:`_run` in Python (``master="python"``, the reference)."""
-    # recording: each step appends every recording buffer to a bytearray (the cheapest copy from Python, and
-    # 8 bytes a value); the columns are picked out of them once at the end
-    recorders = []   # (history bytearray, buffer as bytes, dtype, buffer positions, column positions)
-    for inst in order:
-        for buf, dtype, names_ in ((inst.rec_val, np.float64, reads[inst.name]),
-                                   (inst.rec_bool, np.int32, bools[inst.name])):
-            pairs = [(names_.index(col.split(".", 1)[1]), j) for j, col in enumerate(record)
-                     if col.split(".", 1)[0] == inst.name and col.split(".", 1)[1] in names_]
-            if pairs:
-                recorders.append((bytearray(), memoryview(buf).cast("B"), dtype, [p[0] for p in pairs],
-                                  [p[1] for p in pairs]))
-    record_appends = [(history.extend, view) for history, view, *_ in recorders]
+class _Recorder:
+    """The Python loop's recording: each step appends every recording buffer to a bytearray (the cheapest copy
+    from Python, and 8 bytes a value); the columns are picked out of them once at the end."""
 
-    def store_row() -> None:
-        for extend, view in record_appends:
+    def __init__(self, order, grid, record, reads, bools):
+        self.grid, self.record = grid, record
+        self.recorders = []   # (history bytearray, buffer as bytes, dtype, buffer positions, column positions)
+        for inst in order:
+            for buf, dtype, names_ in ((inst.rec_val, np.float64, reads[inst.name]),
+                                       (inst.rec_bool, np.int32, bools[inst.name])):
+                pairs = [(names_.index(col.split(".", 1)[1]), j) for j, col in enumerate(record)
+                         if col.split(".", 1)[0] == inst.name and col.split(".", 1)[1] in names_]
+                if pairs:
+                    self.recorders.append((bytearray(), memoryview(buf).cast("B"), dtype, [p[0] for p in pairs],
+                                           [p[1] for p in pairs]))
+        self.appends = [(history.extend, view) for history, view, *_ in self.recorders]
+
+    def store_row(self) -> None:
+        for extend, view in self.appends:
             extend(view)
 
-    def assemble(rows: int) -> Trajectory:
+    def assemble(self, rows: int) -> Trajectory:
         """The first ``rows`` recorded rows as a table."""
-        data = np.empty((rows, 1 + len(record)))
-        data[:, 0] = grid[:rows]
-        for history, view, dtype, buf_pos, col_pos in recorders:
+        data = np.empty((rows, 1 + len(self.record)))
+        data[:, 0] = self.grid[:rows]
+        for history, view, dtype, buf_pos, col_pos in self.recorders:
             table = np.frombuffer(history, dtype=dtype, count=rows * (view.nbytes // np.dtype(dtype).itemsize))
             table = table.reshape(rows, -1)
             data[:, [1 + j for j in col_pos]] = table[:, buf_pos]
-        return Trajectory(["time"] + record, data)
+        return Trajectory(["time"] + self.record, data)
 
+
+def _step_in_python(order, grid, coupling, record, reads, bools, ticker, interrupt, stats) -> Trajectory:
+    """The stepping loop of :func:`_run` in Python (``master="python"``, the reference)."""
+    recorder = _Recorder(order, grid, record, reads, bools)
+    store_row, assemble = recorder.store_row, recorder.assemble
     continuous = [i for i in order if not i.sampled]
     if coupling == "gauss-seidel":
         def step_fn(t, h):
@@ -625,7 +643,7 @@ def _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, s
             try:
                 check_status(failure.status, inst.name, function, detail)
             except FmiCallError as e:
-                raise _failed_step(e, t, lambda: assemble(k + 1)) from None
+                raise _failed_step(e, t, lambda k=k: assemble(k + 1)) from None
         if k == take:
             checkpoints.take(k, stepper)
         if interrupt.pending:

@@ -54,8 +54,8 @@ PLATFORM_FOLDERS = dict(zip(FMI_VERSIONS, PLATFORMS))
 #: what runs inside an FMU besides model/: the package markers and the slave base
 RUNTIME_FILES = ["__init__.py", "fmi/__init__.py", "fmi/slave.py"]
 #: the build's own code: a change to it changes what an FMU contains
-BUILD_FILES = [Path(__file__).resolve(), Path(__file__).resolve().parent / "model_description.py",
-               Path(__file__).resolve().parent / "runtime.py", Path(__file__).resolve().parent / "model_description3.py",
+BUILD_FILES = [Path(__file__).resolve(), *(Path(__file__).resolve().parent / name for name in
+                                            ("model_description.py", "runtime.py", "model_description3.py")),
                SHIM_SOURCE, *FUNCTION_TABLES.values(), NATIVE_DIR / "shim.h"]
 #: pythonfmu finds the slave class by this literal pattern in the slave module's source
 SLAVE_CLASS = re.compile(r"^class (\w+)\(\s*Fmi2Slave\s*\)\s*:", re.MULTILINE)
@@ -147,9 +147,9 @@ def compile_shim(dest: Path, real_library: str, fmi_version: int = 2) -> None:
     runtime's functions are hidden: shim.h); raises :class:`BuildError`."""
     include = sysconfig.get_paths()["include"]
     sources = [str(SHIM_SOURCE), str(FUNCTION_TABLES[fmi_version])]
-    cmd = [_shim_cc(), "-shared", "-fPIC", "-O2", "-Wall", "-Werror", "-Wno-format-truncation", f'-DSHIM_REAL_LIBRARY="{real_library}"',
-           *_shim_cflags(), f"-I{_fmi_headers()}", f"-I{include}", *sources, "-o", str(dest), "-ldl",
-           "-lpthread"]
+    cmd = [_shim_cc(), "-shared", "-fPIC", "-O2", "-Wall", "-Werror", "-Wno-format-truncation",
+           f'-DSHIM_REAL_LIBRARY="{real_library}"', *_shim_cflags(), f"-I{_fmi_headers()}", f"-I{include}",
+           *sources, "-o", str(dest), "-ldl", "-lpthread"]
     try:
         subprocess.run(cmd, check=True, capture_output=True, text=True)
     except FileNotFoundError:
@@ -168,9 +168,11 @@ def variable_table(model_description: bytes, block: type, guid: str | None = Non
     from xml.etree import ElementTree as ET
 
     specs = {s.name: s for s in block.PARAMETERS + block.INPUTS + block.OUTPUTS}
-    rows = ["# supercav-cosim variable table 2: vr type causality feedthrough min_exclusive allow_inf min max event name",
+    rows = ["# supercav-cosim variable table 2: "
+            "vr type causality feedthrough min_exclusive allow_inf min max event name",
             f"sampled {int(block.SAMPLED)}"] + ([f"guid {guid}"] if guid else [])
-    variables = sorted(ET.fromstring(model_description).iter("ScalarVariable"), key=lambda v: int(v.get("valueReference")))
+    variables = sorted(ET.fromstring(model_description).iter("ScalarVariable"),
+                       key=lambda v: int(v.get("valueReference")))
     vrs = {sv.get("name"): int(sv.get("valueReference")) for sv in variables}
     for expected, sv in enumerate(variables):
         vr, name = int(sv.get("valueReference")), sv.get("name")
@@ -179,7 +181,8 @@ def variable_table(model_description: bytes, block: type, guid: str | None = Non
         spec = specs[name]
         bound = lambda x: "-" if x is None else repr(float(x))  # noqa: E731
         rows.append("\t".join([str(vr), sv[0].tag[0], sv.get("causality"), str(int(name in block.FEEDTHROUGH)),
-                                str(int(getattr(spec, "min_exclusive", False))), str(int(getattr(spec, "allow_inf", False))),
+                                str(int(getattr(spec, "min_exclusive", False))),
+                                str(int(getattr(spec, "allow_inf", False))),
                                 bound(spec.min), bound(spec.max), str(_window_flag(name, specs, vrs)), name]))
     return "\n".join(rows) + "\n"
 

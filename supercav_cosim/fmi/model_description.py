@@ -89,7 +89,8 @@ def complete_model_description(xml: bytes, block: type[Block], generation_tool: 
         root.set("version", version)
     root.set("copyright", "supercav-cosim contributors")
     cs = root.find("CoSimulation")
-    for k, v in {"needsExecutionTool": "true" if needs_execution_tool else "false", "canHandleVariableCommunicationStepSize": "true",
+    for k, v in {"needsExecutionTool": "true" if needs_execution_tool else "false",
+                 "canHandleVariableCommunicationStepSize": "true",
                  "canInterpolateInputs": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
                  "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
                  "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"}.items():

@@ -116,7 +116,7 @@ def bundle(modules: dict[str, Path]) -> dict[str, bytes]:
         files[f"{lib_dir}/{libpython().name}"] = stripped.read_bytes()
         zpath = tmp / "stdlib.zip"
         with zipfile.ZipFile(zpath, "w", zipfile.ZIP_STORED) as z:
-            for name, path in sorted(modules.items()):
+            for _, path in sorted(modules.items()):
                 if path.suffix == ".py":
                     root = next(r for r in roots if r in path.parents)
                     arc = path.relative_to(root).with_suffix(".pyc").as_posix()

@@ -151,26 +151,29 @@ class BlockSlave(Fmi2Slave):
         block = self.block
         self._params: list[tuple[int, ParameterSpec]] = []
         for spec in block.PARAMETERS:
-            self._params.append((len(self.vars), spec))
+            vr = len(self.vars)   # the value reference the variable gets, bound into its getter and setter
+            self._params.append((vr, spec))
             self.register_variable(_variable(
                 spec.kind, spec.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                 description=spec.description,
-                getter=lambda vr=len(self.vars), k=spec.kind: k(self._buf[vr]),
-                setter=lambda v, s=spec, vr=len(self.vars): self._set_parameter(vr, s, v)), nested=False)
+                getter=lambda vr=vr, k=spec.kind: k(self._buf[vr]),
+                setter=lambda v, s=spec, vr=vr: self._set_parameter(vr, s, v)), nested=False)
         self._in_lo = len(self.vars)
         for sig in block.INPUTS:
+            vr = len(self.vars)
             self.register_variable(_variable(
                 sig.kind, sig.name, causality=Fmi2Causality.input,
                 variability=Fmi2Variability.continuous if sig.kind is float else Fmi2Variability.discrete,
                 description=sig.description,
-                getter=lambda vr=len(self.vars), k=sig.kind: k(self._buf[vr]),
-                setter=lambda v, s=sig, vr=len(self.vars): self._set_input(vr, s, v)), nested=False)
+                getter=lambda vr=vr, k=sig.kind: k(self._buf[vr]),
+                setter=lambda v, s=sig, vr=vr: self._set_input(vr, s, v)), nested=False)
         self._out_lo = self._in_hi = len(self.vars)
         for sig in block.OUTPUTS:
+            vr = len(self.vars)
             self.register_variable(_variable(
                 sig.kind, sig.name, causality=Fmi2Causality.output, variability=self.output_variability(sig),
                 description=sig.description,
-                getter=lambda vr=len(self.vars), k=sig.kind: k(self._current_outputs()[vr - self._out_lo])),
+                getter=lambda vr=vr, k=sig.kind: k(self._current_outputs()[vr - self._out_lo])),
                 nested=False)
         self._out_hi = n = len(self.vars)
         # the shim's buffer after the values: the mode, the "outputs may be stale" flag and the time
@@ -401,6 +404,13 @@ class BlockSlave(Fmi2Slave):
         """(buffer, time, start time, block) of ``state`` when this instance can take it; otherwise raise
         :class:`InvalidState` naming the first thing wrong.  The block is built from the state's parameters
         and its memory restored, so a memory of the wrong shape is found here, not half-way through a set."""
+        buffer, time, start_time = self._checked_header(state)
+        mode = MODES[int(buffer[self._mode_slot])]
+        values = self._checked_values(buffer)
+        return buffer, time, start_time, self._checked_memory(state["memory"], mode, values, start_time)
+
+    def _checked_header(self, state: Any) -> tuple[list[float], float, float]:
+        """The state's keys, its buffer's length and numbers, its times, mode and stale flag."""
         if isinstance(state, InvalidState):
             raise state
         if not isinstance(state, dict) or sorted(state) != sorted(STATE_KEYS):
@@ -422,6 +432,11 @@ class BlockSlave(Fmi2Slave):
             raise InvalidState(f"mode {mode!r}: expected one of 0..{len(MODES) - 1} ({', '.join(MODES)})")
         if stale not in (0.0, 1.0):
             raise InvalidState(f"the stale flag is {stale!r}: expected 0 or 1")
+        return buffer, time, start_time
+
+    def _checked_values(self, buffer: list[float]) -> dict[str, Any]:
+        """The parameters in the buffer, checked as a setter checks them, and its inputs and outputs finite
+        and within their bounds."""
         values = {}
         for vr, spec in self._params:
             v = buffer[vr]
@@ -436,25 +451,29 @@ class BlockSlave(Fmi2Slave):
             if not math.isfinite(v) or (sig.min is not None and v < sig.min) or (sig.max is not None and v > sig.max):
                 bounds = f"[{sig.min if sig.min is not None else '-inf'}, {sig.max if sig.max is not None else 'inf'}]"
                 raise InvalidState(f"{sig.name} = {v!r}: not a finite number within {bounds}")
-        memory, model, mode = state["memory"], None, MODES[int(mode)]
+        return values
+
+    def _checked_memory(self, memory: Any, mode: str, values: dict[str, Any], start_time: float) -> Block | None:
+        """The block built from ``values`` with ``memory`` restored (None when the mode has no memory)."""
         if mode == "step" and memory is None:
             raise InvalidState("a state in step mode needs its block memory")
         if mode in ("instantiated", "initialization") and memory is not None:
             raise InvalidState(f"a state in {mode} mode has no block memory")
-        if memory is not None:
-            if _holds_nan(memory):
-                raise InvalidState("the block memory holds a NaN")
-            try:
-                model = self.block.from_values(values, start_time)
-                model.restore(memory)
-                same = json.dumps(model.state(), sort_keys=True) == json.dumps(memory, sort_keys=True)
-            except ParameterError as e:
-                raise InvalidState(f"parameter {e.name} = {e.value!r}: {e.reason}") from None
-            except (KeyError, IndexError, TypeError, ValueError, AttributeError) as e:
-                raise InvalidState(f"the block memory does not fit the block: {type(e).__name__}: {e}") from None
-            if not same:
-                raise InvalidState("the block memory does not fit the block: it does not read back as given")
-        return buffer, time, start_time, model
+        if memory is None:
+            return None
+        if _holds_nan(memory):
+            raise InvalidState("the block memory holds a NaN")
+        try:
+            model = self.block.from_values(values, start_time)
+            model.restore(memory)
+            same = json.dumps(model.state(), sort_keys=True) == json.dumps(memory, sort_keys=True)
+        except ParameterError as e:
+            raise InvalidState(f"parameter {e.name} = {e.value!r}: {e.reason}") from None
+        except (KeyError, IndexError, TypeError, ValueError, AttributeError) as e:
+            raise InvalidState(f"the block memory does not fit the block: {type(e).__name__}: {e}") from None
+        if not same:
+            raise InvalidState("the block memory does not fit the block: it does not read back as given")
+        return model
 
     @staticmethod
     def _fmu_state_to_bytes(state: dict) -> bytes:

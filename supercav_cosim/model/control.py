@@ -142,8 +142,10 @@ def _control(x: tuple, ref: RefSample, model: NominalModel, gains: ControlGains,
     fg = model.F_g_bar
     fp = model.F_p_bar(theta, w)
     phi = gains.boundary_layer
-    nu0 = (e1[0] - chi1[0]) + k2[0] * e2[0] + bx[0] + fg[0] + fp[0] - wd_dot - xi_dot[0] + robust[0] * switching_term(e2[0] - chi2[0], phi)
-    nu1 = (e1[1] - chi1[1]) + k2[1] * e2[1] + bx[1] + fg[1] + fp[1] - qd_dot - xi_dot[1] + robust[1] * switching_term(e2[1] - chi2[1], phi)
+    nu0 = ((e1[0] - chi1[0]) + k2[0] * e2[0] + bx[0] + fg[0] + fp[0] - wd_dot - xi_dot[0]
+           + robust[0] * switching_term(e2[0] - chi2[0], phi))
+    nu1 = ((e1[1] - chi1[1]) + k2[1] * e2[1] + bx[1] + fg[1] + fp[1] - qd_dot - xi_dot[1]
+           + robust[1] * switching_term(e2[1] - chi2[1], phi))
     u = matvec2(model.C_bar_inv, -nu0, -nu1)
     return ControlSample(u, e1, e2, xi, u, chi1, chi2)
 

@@ -97,7 +97,8 @@ class ActuatorFaults:
         the parameter with ``prefix`` (the actuator) in front."""
         p = f"{prefix}." if prefix else ""
         return cls(u_max=v["u_max"], rate=v["rate_limit.rate"], rate_window=_window(v, "rate_limit", p),
-                   effectiveness_window=_window(v, "effectiveness", prefix=p), effectiveness=_oscillation(v, "effectiveness"),
+                   effectiveness_window=_window(v, "effectiveness", prefix=p),
+                   effectiveness=_oscillation(v, "effectiveness"),
                    bias_window=_window(v, "bias", prefix=p), bias=_oscillation(v, "bias"),
                    stuck_window=_window(v, "stuck", prefix=p), stuck_hold=v["stuck.hold"], stuck_angle=v["stuck.angle"])
 

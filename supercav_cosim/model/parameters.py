@@ -236,8 +236,9 @@ def sensor_fault_specs(unit: str) -> list[ParameterSpec]:
 SENSOR_FAULT_SPECS: list[ParameterSpec] = sensor_fault_specs("1")
 
 _TABLES = {id(specs): spec_table(specs) for specs in
-           (VEHICLE_SPECS, PLANT_OPTION_SPECS, ENVELOPE_SPECS, GAIN_SPECS, ACTIVE_SPECS, LIMIT_SPECS, NOMINAL_OPTION_SPECS, REFERENCE_SPECS, WINDOW_SPECS,
-            OSCILLATION_SPECS, ACTUATOR_SPECS, SENSOR_FAULT_SPECS)}
+           (VEHICLE_SPECS, PLANT_OPTION_SPECS, ENVELOPE_SPECS, GAIN_SPECS, ACTIVE_SPECS, LIMIT_SPECS,
+            NOMINAL_OPTION_SPECS, REFERENCE_SPECS, WINDOW_SPECS, OSCILLATION_SPECS, ACTUATOR_SPECS,
+            SENSOR_FAULT_SPECS)}
 
 
 def default(specs: list[ParameterSpec], name: str) -> Any:

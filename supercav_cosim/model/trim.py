@@ -19,8 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .plant import (Envelope, cavitator_force, check_envelope, fin_force, gravity_force, planing_force,
-                    planing_immersion)
+from .plant import Envelope, cavitator_force, check_envelope, fin_force, gravity_force, planing_force, planing_immersion
 from .specs import EnvelopeError
 from .vehicle import VehicleParams
 
