@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 from markdown_section import machine, write_section  # noqa: E402
 
 from supercav_cosim.campaign import cases, load_campaign, overrides, run_campaign  # noqa: E402
-from supercav_cosim.fmus import build_fmus, fmus_are_current  # noqa: E402
+from supercav_cosim.loop_fmus import build_fmus, fmus_are_current  # noqa: E402
 from supercav_cosim.project import BUILD_DIR  # noqa: E402
 from supercav_cosim.run import run_scenario  # noqa: E402
 

@@ -35,9 +35,9 @@ from markdown_section import machine, write_section  # noqa: E402
 
 from supercav_cosim.build import write_system_files  # noqa: E402
 from supercav_cosim.cosim import master  # noqa: E402
-from supercav_cosim.fmus import build_fmus, fmus_are_current  # noqa: E402
 from supercav_cosim.loop import simulate  # noqa: E402
 from supercav_cosim.loop_description import LOOP  # noqa: E402
+from supercav_cosim.loop_fmus import build_fmus, fmus_are_current  # noqa: E402
 from supercav_cosim.model.parameters import LAWS  # noqa: E402
 from supercav_cosim.scenario import load_scenario  # noqa: E402
 

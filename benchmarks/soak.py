@@ -17,8 +17,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from supercav_cosim.fmus import build_fmus, fmus_are_current  # noqa: E402
 from supercav_cosim.loop import simulate  # noqa: E402
+from supercav_cosim.loop_fmus import build_fmus, fmus_are_current  # noqa: E402
 from supercav_cosim.scenario import load_scenario  # noqa: E402
 
 

@@ -3,7 +3,7 @@ python -m supercav_cosim.build [--out DIR] [--scenario S] [--law L] [--runtime b
 
 Writes one FMU per component of the loop (``SupercavitatingVehicle.fmu``, ``SensorFaultInjector.fmu``,
 ``AdaptiveFTCController.fmu``, ``ActuatorFaultInjector.fmu``, from the slaves in ``fmu_src/``, by
-:mod:`.fmi.build`) and, for one scenario and law, ``SupercavLoop.ssp`` and
+:mod:`.fmi.packaging`) and, for one scenario and law, ``SupercavLoop.ssp`` and
 ``OspSystemStructure.xml`` (by :mod:`.cosim.ssp`, from the loop of :mod:`.loop`).  ``--fmi 3`` builds the same
 four blocks as FMI 3.0 co-simulation FMUs instead, into ``build/fmi3/`` unless ``--out`` says otherwise, with
 ``SupercavLoop.ssp`` of them (no OSP file: libcosim has no FMI 3.0); ``--fmi 2``, the default, builds the FMI 2.0
@@ -16,10 +16,10 @@ import sys
 from pathlib import Path
 
 from .cosim.ssp import write_osp_config, write_ssp
-from .fmi.build import FMI_VERSIONS, BuildError, build_fmu
+from .fmi.packaging import FMI_VERSIONS, BuildError, build_fmu
 from .fmi.runtime import RUNTIMES
-from .fmus import build_fmus, fmu_folder, fmus_are_current
 from .loop import loop_system
+from .loop_fmus import build_fmus, fmu_folder, fmus_are_current
 from .scenario import ScenarioError, load_scenario
 
 __all__ = ["build_fmu", "build_fmus", "fmus_are_current", "write_system_files", "main"]

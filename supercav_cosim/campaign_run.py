@@ -126,7 +126,7 @@ def run_campaign(campaign: Campaign, out: str | Path, workers: int | None = None
     CampaignError
         ``out`` holds another campaign.
     """
-    from .fmus import build_fmus, fmus_are_current
+    from .loop_fmus import build_fmus, fmus_are_current
     from .project import BUILD_DIR
 
     out = Path(out)

@@ -24,8 +24,8 @@ from .cosim.master import run_system
 from .cosim.system import Component, StepFailed, System
 from .cosim.timegrid import communication_points
 from .cosim.trajectory import Trajectory
-from .fmus import build_fmus, fmu_folder, fmus_are_current
 from .loop_description import LOOP, LoopDescription
+from .loop_fmus import build_fmus, fmu_folder, fmus_are_current
 from .model.specs import EnvelopeError
 from .scenario import Scenario
 
@@ -107,7 +107,7 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
         An unknown engine or a law that is not one of the scenario's.
     supercav_cosim.cosim.system.CosimError
         The co-simulation could not be set up or an FMU failed.
-    supercav_cosim.fmi.build.BuildError
+    supercav_cosim.fmi.packaging.BuildError
         Stale FMUs could not be rebuilt.
     """
     if engine not in ENGINES:

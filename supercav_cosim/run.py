@@ -26,7 +26,7 @@ from .cosim.checkpoint import read_file as read_checkpoints
 from .cosim.checkpoint import write_file as write_checkpoints
 from .cosim.master import MASTERS
 from .cosim.system import CosimError
-from .fmi.build import FMI_VERSIONS, BuildError
+from .fmi.packaging import FMI_VERSIONS, BuildError
 from .loop import ENGINES, Diverged, simulate
 from .project import RESULTS_DIR
 from .results import write_results

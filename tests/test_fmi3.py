@@ -20,7 +20,7 @@ from fmpy.validation import validate_fmu
 from paths import ROOT
 
 from supercav_cosim.build import write_system_files
-from supercav_cosim.fmi.build import has_fault_windows
+from supercav_cosim.fmi.packaging import has_fault_windows
 from supercav_cosim.run import run_scenario
 
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"

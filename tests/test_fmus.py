@@ -16,8 +16,8 @@ from fmpy.validation import validate_fmu
 from paths import ROOT
 
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
-from supercav_cosim.fmus import fmus_are_current
 from supercav_cosim.loop import simulate
+from supercav_cosim.loop_fmus import fmus_are_current
 from supercav_cosim.model.plant import rk4_step
 from supercav_cosim.model.vehicle import VehicleParams
 from supercav_cosim.scenario import load_scenario
@@ -327,7 +327,7 @@ def test_do_step_accepts_a_host_clock_a_few_ulps_off(fmus):
 def test_vendored_code_is_model_copied_whole_plus_the_slave(fmus):
     """Each FMU carries model/ byte for byte and the slave base; the slave module differs from fmu_src/ only by
     the package name in its imports."""
-    from supercav_cosim.fmi.build import vendored_files
+    from supercav_cosim.fmi.packaging import vendored_files
     for model, path in fmus.items():
         with zipfile.ZipFile(path) as z:
             names = z.namelist()

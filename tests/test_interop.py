@@ -18,7 +18,7 @@ from paths import ROOT
 from supercav_cosim.build import write_system_files
 from supercav_cosim.cosim.master import run_system
 from supercav_cosim.cosim.ssp import read_ssp, validate_ssd
-from supercav_cosim.fmi.build import build_fmu
+from supercav_cosim.fmi.packaging import build_fmu
 from supercav_cosim.loop import simulate
 from supercav_cosim.loop_description import LOOP
 from supercav_cosim.scenario import load_scenario

@@ -108,7 +108,7 @@ def test_fmi_depends_only_on_model(name):
 
 
 def test_the_fmu_runtime_needs_only_the_standard_library_and_pythonfmu():
-    from supercav_cosim.fmi.build import vendored_files
+    from supercav_cosim.fmi.packaging import vendored_files
     for path, _ in vendored_files():
         name = _module_name(path)
         for imp in _imports(name):

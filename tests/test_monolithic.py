@@ -130,3 +130,13 @@ def test_failed_run_leaves_nothing_half_written(tmp_path, monkeypatch):
         write_results(out, s, {"ftc": Trajectory(good.columns, good.data * 2)})
     assert [p.name for p in out.iterdir()] == [s.name]  # no temporary folder left
     assert (out / s.name / "ftc.csv").read_bytes() == before
+
+
+def test_a_trajectory_is_indexed_by_column_name_only():
+    """Trajectory was a NamedTuple whose __getitem__ took names: traj[0] searched the columns for 0, and
+    tuple unpacking still worked beside it.  Now a name is the only index."""
+    tr = Trajectory(["time", "plant.z"], np.array([[0.0, 1.0], [0.1, 2.0]]))
+    assert list(tr["plant.z"]) == [1.0, 2.0] and list(tr.time) == [0.0, 0.1]
+    assert not isinstance(tr, tuple)
+    with pytest.raises(TypeError, match="column name"):
+        tr[0]

@@ -1,5 +1,5 @@
 """The FMI tests that run in a C host, again: with the FMUs' shim built with AddressSanitizer and
-UndefinedBehaviorSanitizer (``SUPERCAV_SHIM_CFLAGS``, fmi/build.py) and the hosts built with them.
+UndefinedBehaviorSanitizer (``SUPERCAV_SHIM_CFLAGS``, fmi/packaging.py) and the hosts built with them.
 
 The tests are the same functions as in test_fmus, test_properties and test_threads, collected here with this
 module's fixtures (sanitized FMUs and hosts) in place of theirs.  A sanitizer report fails a test: UBSan is
@@ -22,7 +22,7 @@ from test_fmus import (  # noqa: F401 - collected here
 from test_properties import test_random_fmi_call_sequences_get_the_state_machines_answers, unzipped  # noqa: F401
 from test_threads import test_threads_give_the_sequential_results_bit_for_bit  # noqa: F401
 
-from supercav_cosim.fmi.build import SHIM_CFLAGS_VARIABLE
+from supercav_cosim.fmi.packaging import SHIM_CFLAGS_VARIABLE
 
 #: 10 random call sequences an FMU here (test_properties' "suite" profile: 40): a sanitized host runs about
 #: 3 x slower.  SUPERCAV_HYPOTHESIS_PROFILE=nightly still runs 800.
@@ -34,7 +34,7 @@ REPORTS = ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:", 
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
     """The loop's FMUs with a sanitized shim (another build: another GUID)."""
-    from supercav_cosim.fmus import build_fmus
+    from supercav_cosim.loop_fmus import build_fmus
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv(SHIM_CFLAGS_VARIABLE, " ".join(SANITIZE))
         return build_fmus(tmp_path_factory.mktemp("sanitized_fmus"))
@@ -43,7 +43,7 @@ def fmus(tmp_path_factory):
 @pytest.fixture(scope="module")
 def fmus3(tmp_path_factory):
     """The FMI 3.0 FMUs with a sanitized shim."""
-    from supercav_cosim.fmus import build_fmus
+    from supercav_cosim.loop_fmus import build_fmus
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv(SHIM_CFLAGS_VARIABLE, " ".join(SANITIZE))
         return build_fmus(tmp_path_factory.mktemp("sanitized_fmus3"), fmi_version=3)

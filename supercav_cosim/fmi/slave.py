@@ -54,7 +54,7 @@ LOG_CATEGORIES = {
 #: relative tolerance on fmi2DoStep's currentCommunicationPoint against the FMU's time: a host's clock that
 #: adds h each step, or converts integer nanoseconds, differs from the FMU's t + h by a few ulps
 TIME_RELATIVE_TOLERANCE = 1e-9
-#: the platform folders of the FMU's runtime: FMI 2.0's, FMI 3.0's (fmi/build.py builds into them)
+#: the platform folders of the FMU's runtime: FMI 2.0's, FMI 3.0's (fmi/packaging.py builds into them)
 PLATFORMS = ("linux64", "x86_64-linux")
 #: the instance's modes, by the code stored in the buffer's mode slot: the FMI states of the shim's state machine
 #: (fmi/native/fmu_shim.c STATE_*; keep the two in step).  "error": the model failed; only gets, FMU state,
@@ -105,7 +105,7 @@ def _shared_buffer(resources: str | None, model: str, size: int, step, refresh, 
     it answers a get of outputs that may be stale, and ``check_state(payload)`` before a serialized state is
     decoded, directly rather than through pythonfmu's export layer."""
     if resources:
-        # FMI 2.0's platform folder, or FMI 3.0's (fmi/build.py)
+        # FMI 2.0's platform folder, or FMI 3.0's (fmi/packaging.py)
         binaries = [Path(resources).parent / "binaries" / platform / f"{model}.so" for platform in PLATFORMS]
         shim = next((b for b in binaries if b.is_file()), binaries[0])
         module = _SHIM_MODULES.get(str(shim))

@@ -4,6 +4,6 @@
 (32), ``faults`` (18), (41), (42), ``reference`` (43), ``sensors`` (sensor faults, beyond the paper);
 ``parameters`` declares every parameter once, ``specs`` the declaration types, ``blocks`` the plant, sensor
 block, controller and actuator block behind one interface.
-This folder, copied whole, is what each FMU carries (``supercav_cosim/fmi/build.py``); nothing here imports
+This folder, copied whole, is what each FMU carries (``supercav_cosim/fmi/packaging.py``); nothing here imports
 anything outside it but the standard library.
 """

@@ -1,4 +1,4 @@
-"""Build one FMU from a pythonfmu slave that names a block of ``model/``.
+"""Packaging: one FMU built from a pythonfmu slave that names a block of ``model/``.
 
 An FMU is built by pythonfmu from its slave and then completed:
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .fmi.build import build_fmu, fmu_is_current, slave_model, source_hash
+from .fmi.packaging import build_fmu, fmu_is_current, slave_model, source_hash
 from .project import BUILD_DIR, fmu_src_dir
 
 
@@ -45,7 +45,7 @@ def build_fmus(out: str | Path = BUILD_DIR, quiet: bool = True, runtime: str = "
         Each FMU carries this interpreter's runtime (self-contained), or uses the one installed here
         (:mod:`.fmi.runtime`).
     fmi_version : {2, 3}
-        FMI 2.0 or FMI 3.0 co-simulation FMUs (:func:`~.fmi.build.build_fmu`).
+        FMI 2.0 or FMI 3.0 co-simulation FMUs (:func:`~.fmi.packaging.build_fmu`).
 
     Returns
     -------
@@ -54,7 +54,7 @@ def build_fmus(out: str | Path = BUILD_DIR, quiet: bool = True, runtime: str = "
 
     Raises
     ------
-    supercav_cosim.fmi.build.BuildError
+    supercav_cosim.fmi.packaging.BuildError
         An FMU could not be built (no gcc, a compile error).
     """
     digest = source_hash(slaves(), runtime)
