@@ -52,6 +52,13 @@ from .model.specs import ParameterError, ParameterSpec
 CONTROLLER_TABLE = ControllerBlock.table()
 #: the component whose section has per-law tables and takes the [reference] table
 CONTROLLER = "controller"
+#: the actuator block, whose section holds the actuators' faults and, under their block's parameter names,
+#: their physical limits
+FAULTS = "faults"
+#: where a scenario gives the actuators' physical limits: actuators.<fin|cavitator>.<key>, the key naming the
+#: actuator block's parameter <fin|cavitator>.<name> (:func:`_actuator_limits`)
+ACTUATOR_LIMITS_SECTION = "actuators"
+ACTUATOR_LIMIT_KEYS = {"u_max": "u_max", "rate": "rate_limit.rate"}
 
 COUPLINGS = ("gauss-seidel", "jacobi")
 SIGNALS = ("z", "theta", "w", "q")
@@ -161,8 +168,48 @@ class Scenario:
 
 
 # ---------------------------------------------------------------------------------------------
-_TOP_KEYS = {"description", "simulation", "reference", "metrics", "fmus"} | {c.section for c in LOOP.components}
+_TOP_KEYS = ({"description", "simulation", "reference", "metrics", "fmus", ACTUATOR_LIMITS_SECTION}
+             | {c.section for c in LOOP.components})
 _SIM_KEYS = {"start", "stop", "step", "laws", "coupling"}
+
+
+def _actuator_limits(raw: dict, source: str, overriding: bool) -> None:
+    """Move the ``[actuators]`` table (each actuator's physical limits) into the actuator block's parameters:
+    ``actuators.<a>.u_max`` is ``faults.<a>.u_max`` and ``actuators.<a>.rate`` is ``faults.<a>.rate_limit.rate``
+    (the block's parameter names, which a scenario may still give: :data:`ACTUATOR_LIMIT_KEYS`).  In a file,
+    giving a limit both ways is an error; with ``overriding`` (the ``--set`` assignments, applied after the
+    file) the ``[actuators]`` value wins."""
+    table = raw.pop(ACTUATOR_LIMITS_SECTION, {})
+    if not isinstance(table, dict):
+        raise ScenarioError(source, ACTUATOR_LIMITS_SECTION, table, "expected a table")
+    faults_section = LOOP.by_name[FAULTS].section
+    block = raw.setdefault(faults_section, {})
+    specs = LOOP.by_name[FAULTS].block.table()
+    for actuator, limits in table.items():
+        where = f"{ACTUATOR_LIMITS_SECTION}.{actuator}"
+        if actuator not in ACTUATORS or not isinstance(limits, dict):
+            raise ScenarioError(source, where, limits, f"expected a table per actuator, one of {list(ACTUATORS)}")
+        for key, value in limits.items():
+            if key not in ACTUATOR_LIMIT_KEYS:
+                raise ScenarioError(source, f"{where}.{key}", value,
+                                    f"unknown key (expected one of {sorted(ACTUATOR_LIMIT_KEYS)})")
+            name = f"{actuator}.{ACTUATOR_LIMIT_KEYS[key]}"
+            try:
+                value = specs[name].check(value)
+            except ParameterError as e:
+                raise ScenarioError(source, f"{where}.{key}", value, e.reason) from None
+            node, path = block, faults_section
+            *parents, leaf = name.split(".")
+            for p in parents:
+                if not isinstance(node, dict):
+                    raise ScenarioError(source, path, node, "expected a table")
+                node, path = node.setdefault(p, {}), f"{path}.{p}"
+            if not isinstance(node, dict):
+                raise ScenarioError(source, path, node, "expected a table")
+            if leaf in node and not overriding:
+                raise ScenarioError(source, f"{where}.{key}", value,
+                                    f"also given as {faults_section}.{name}; give it once")
+            node[leaf] = value
 
 
 def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -359,15 +406,17 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
     path, label = found
     label = source = source if source is not None else label
     raw = read_toml(path, source, ScenarioError)[1]
+    _actuator_limits(raw, source, overriding=False)
     for o in overrides:
         _set_override(raw, o, source)
     if overrides:
         source = f"{source} (with --set {' '.join(overrides)})"
+        _actuator_limits(raw, source, overriding=True)
     description = read_header(raw, source, _TOP_KEYS, ScenarioError, tables=True)
     start, stop, step, laws, coupling = _simulation(source, raw.get("simulation", {}))
     values = {c.name: _params(source, c.section, c.block.table(), _flatten(raw.get(c.section, {})))
               for c in LOOP.components if c.name != CONTROLLER}
-    values[CONTROLLER], law_values = _controller(source, raw, values["faults"])
+    values[CONTROLLER], law_values = _controller(source, raw, values[FAULTS])
     metrics = _metrics(source, raw.get("metrics", {}))
     fmus = _fmus(source, raw.get("fmus", {}), path.parent)
 

@@ -66,6 +66,11 @@ BAD = [
     ("[simulation]\nstop = 1.0\n[controller.reference]\nkind = \"sine\"\n", "controller.reference.kind",
      "[reference] table"),
     ("[plant]\nV = 75.0\n", "simulation.stop", "missing"),
+    ("[simulation]\nstop = 1.0\n[actuators.fin]\nu_max = -1.0\n", "actuators.fin.u_max", "must be > 0"),
+    ("[simulation]\nstop = 1.0\n[actuators.fin]\nrate_limit = 1.0\n", "actuators.fin.rate_limit", "unknown key"),
+    ("[simulation]\nstop = 1.0\n[actuators.rudder]\nu_max = 1.0\n", "actuators.rudder", "one of ['fin'"),
+    ("[simulation]\nstop = 1.0\n[actuators.fin]\nrate = 2.0\n[faults.fin.rate_limit]\nrate = 2.0\n",
+     "actuators.fin.rate", "also given as faults.fin.rate_limit.rate"),
 ]
 
 
@@ -109,3 +114,19 @@ def test_cli_missing_file_exits_2(tmp_path):
     r = subprocess.run([sys.executable, "-m", "supercav_cosim.run", str(tmp_path / "nope.toml"), "--engine",
                         "monolithic"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2 and "no such file" in r.stderr
+
+
+def test_the_actuators_limits_are_the_actuator_block_s_parameters(tmp_path):
+    """[actuators.<a>] u_max and rate are the actuator block's <a>.u_max and <a>.rate_limit.rate (the limits
+    are the actuator's, not a fault); the block's own keys keep working, in a file and through --set, where
+    the later assignment wins."""
+    by_section = load_scenario(write(tmp_path, GOOD + "[actuators.fin]\nu_max = 0.4\nrate = 3.0\n", "a.toml"))
+    by_block = load_scenario(write(tmp_path, GOOD + "[faults.fin]\nu_max = 0.4\n[faults.fin.rate_limit]\n"
+                                                    "rate = 3.0\n", "b.toml"))
+    assert by_section.values == by_block.values
+    faults = by_section.config("faults").fin
+    assert (faults.u_max, faults.rate) == (0.4, 3.0)
+    assert by_section.controller("ftc_constrained").limits.u_max[0] == 0.4   # and the law believes them
+    limits = ROOT / "scenarios" / "limits_step_faults.toml"               # gives its limits in [actuators]
+    assert load_scenario(limits, ["faults.fin.rate_limit.rate=1.0"]).config("faults").fin.rate == 1.0
+    assert load_scenario(limits, ["actuators.fin.rate=2.0"]).config("faults").fin.rate == 2.0
