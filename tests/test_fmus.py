@@ -509,3 +509,36 @@ def test_every_real_start_value_reads_back_as_the_declared_double(fmus, model):
     for v in md.modelVariables:
         if v.type == "Real" and v.name in declared and v.start is not None:
             assert float(v.start) == float(declared[v.name]), (v.name, v.start, declared[v.name])
+
+
+NATIVE = ROOT / "supercav_cosim" / "fmi" / "native"
+
+
+def _c_state_table() -> tuple[list[str], dict[str, tuple[int, ...]]]:
+    """fmi2_functions.c's state table as the C compiler sees it: each LEGAL_* mask's SHIM_* states, and the
+    mask each FMI function passes to REQUIRE (directly or through its SETTER/GETTER/STATUS_QUERY macro), the
+    SHIM_* states named in shim.h's enum order."""
+    import re
+    header = (NATIVE / "shim.h").read_text(encoding="utf-8")
+    enum = re.search(r"enum \{ (SHIM_INSTANTIATED[^}]*) \}", header).group(1)
+    names = [n.strip() for n in enum.split(",")]
+    source = (NATIVE / "fmi2_functions.c").read_text(encoding="utf-8").replace("\\\n", " ")
+    masks = {m: re.findall(r"SHIM_IN\((SHIM_\w+)\)", body) or (names if "SHIM_IN_ANY" in body else [])
+             for m, body in re.findall(r"#define (LEGAL_\w+) (.*)", source)}
+    calls = dict(re.findall(r'REQUIRE\(c, "(\w+)", (LEGAL_\w+)\)', source))
+    for macro, mask in re.findall(r"#define (SETTER|GETTER|STATUS_QUERY)\(name.*?REQUIRE\(c, #name, (LEGAL_\w+)\)",
+                                  source):
+        calls.update({name: mask for name in re.findall(rf"^{macro}\((\w+),", source, re.MULTILINE)})
+    return names, {name: tuple(sorted(names.index(s) for s in masks[mask])) for name, mask in calls.items()}
+
+
+def test_the_c_state_table_is_the_declared_one():
+    """The FMI 2.0 state table is declared once (fmi/slave.py FMI2_LEGAL); the C side's masks are held to it:
+    a mask widened or narrowed in fmi2_functions.c, or a function left out of either, fails here."""
+    from supercav_cosim.fmi.slave import FMI2_LEGAL, MODES
+    names, table = _c_state_table()
+    assert [n.removeprefix("SHIM_") for n in names] == ["INSTANTIATED", "INITIALIZATION", "STEP_COMPLETE", "ERROR",
+                                                         "TERMINATED"]
+    assert len(names) == len(MODES)    # the mode codes the slave and the shim share, in one order
+    declared = {name: tuple(sorted(MODES.index(m) for m in modes)) for name, modes in FMI2_LEGAL.items()}
+    assert table == declared

@@ -315,3 +315,23 @@ def test_results_survive_a_sigkill_mid_run_and_the_leftovers_are_cleaned(tmp_pat
     r = subprocess.run(base + ["--set", "simulation.stop=0.2"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in out.iterdir()) == ["paper_step_faults"]  # leftovers of the killed run gone
+
+
+def test_the_one_value_rule_on_hand_made_declarations():
+    """model/specs.py real_value_error: the rule the parameters' check, the slave's inputs and states and the
+    FMUs' C side (held to it by tests/test_properties.py) share."""
+    from supercav_cosim.model.specs import ParameterError, ParameterSpec, SignalSpec, real_value_error
+    rate = ParameterSpec("rate", float, math.inf, "a rate limit", "rad/s", min=0.0, min_exclusive=True,
+                         allow_inf=True)
+    gain = ParameterSpec("gain", float, 1.0, "a gain", min=0.5, max=2.0)
+    flag = ParameterSpec("enabled", bool, False, "a switch")
+    z = SignalSpec("z", "a depth", "m")
+    assert [real_value_error(rate, v) for v in (1.0, math.inf, 0.0, -1.0, -math.inf, math.nan)] == [
+        None, None, "must be > 0", "must be > 0", "must be finite", "NaN is not allowed"]
+    assert [real_value_error(gain, v) for v in (0.5, 2.0, 0.49, 2.01, math.inf)] == [
+        None, None, "must be >= 0.5", "must be <= 2", "must be finite"]
+    assert [real_value_error(flag, v) for v in (0.0, 1.0, 0.5)] == [None, None, "expected a boolean"]
+    assert [real_value_error(z, v) for v in (-1e9, 1e9, math.inf)] == [None, None, "must be finite"]
+    # and the parameters' check says the same
+    with pytest.raises(ParameterError, match="must be > 0"):
+        rate.check(0.0)

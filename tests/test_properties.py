@@ -16,8 +16,10 @@ from paths import ROOT
 
 from supercav_cosim import run
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
+from supercav_cosim.fmi.slave import FIXED_PARAMETER_MODES, FMI2_LEGAL
 from supercav_cosim.loop_description import LOOP
 from supercav_cosim.model.blocks import ControllerBlock
+from supercav_cosim.model.specs import real_value_error
 
 settings.register_profile("suite", max_examples=40, deadline=None,
                           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
@@ -135,19 +137,6 @@ def unzipped(fmus, tmp_path_factory):
     return out
 
 
-def _valid(spec, value) -> bool:
-    """The slave's checks of a value for a parameter or input (model/specs.py ParameterSpec.check)."""
-    if math.isnan(value):
-        return False
-    if math.isinf(value) and not (getattr(spec, "allow_inf", False) and value > 0):
-        return False
-    if spec.kind is bool:
-        return value in (0.0, 1.0)
-    if spec.min is not None and (value < spec.min or (getattr(spec, "min_exclusive", False) and value == spec.min)):
-        return False
-    return spec.max is None or value <= spec.max
-
-
 @st.composite
 def call_sequences(draw, n_vars):
     cmds = []
@@ -202,7 +191,7 @@ def test_random_fmi_call_sequences_get_the_state_machines_answers(c_host, unzipp
         for cmd, line in zip(cmds, lines):
             status = int(line[1] if cmd[0] in ("init", "step", "reset") else line[2])
             if cmd[0] == "init":
-                if state != "instantiated":
+                if state not in FMI2_LEGAL["fmi2EnterInitializationMode"]:
                     assert status == FMI2_ERROR, (cmd, state)
                 else:
                     state = "step" if status == FMI2_OK else "error"
@@ -212,20 +201,21 @@ def test_random_fmi_call_sequences_get_the_state_machines_answers(c_host, unzipp
             elif cmd[0] == "set":
                 v = variables.get(int(cmd[1]))
                 value = float(cmd[2])
-                legal = state in ("instantiated", "initialization", "step") and v is not None and v.type == "Real" \
-                    and v.causality in ("parameter", "input") and not (v.causality == "parameter" and state == "step")
-                expected = FMI2_OK if legal and _valid(specs[v.name], value) else FMI2_ERROR
+                legal = state in FMI2_LEGAL["fmi2SetReal"] and v is not None and v.type == "Real" \
+                    and v.causality in ("parameter", "input") \
+                    and (v.causality != "parameter" or state in FIXED_PARAMETER_MODES)
+                expected = FMI2_OK if legal and real_value_error(specs[v.name], value) is None else FMI2_ERROR
                 assert status == expected, (cmd, state, v.name if v else None)
             elif cmd[0] == "get":
                 v = variables.get(int(cmd[1]))
-                if state == "instantiated" or v is None or v.type != "Real":
+                if state not in FMI2_LEGAL["fmi2GetReal"] or v is None or v.type != "Real":
                     assert status == FMI2_ERROR, (cmd, state)
                 elif status != FMI2_OK:  # computing outputs may find the parameters inconsistent
                     assert v.causality == "output" and state != "step"
                     state = "error"
             else:  # step
                 h = float(cmd[2])
-                if state != "step" or not (0.0 < h < math.inf):
+                if state not in FMI2_LEGAL["fmi2DoStep"] or not (0.0 < h < math.inf):
                     assert status == FMI2_ERROR, (cmd, state)
                 elif status != FMI2_OK:  # the model failed (left its envelope): only reset helps
                     state = "error"

@@ -39,7 +39,7 @@ from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 
 from ..model.blocks import Block
-from ..model.specs import EnvelopeError, ParameterError, ParameterSpec, SignalSpec
+from ..model.specs import EnvelopeError, ParameterError, ParameterSpec, SignalSpec, real_value_error
 
 AUTHOR = "supercav-cosim"
 LICENSE = "MIT"
@@ -57,9 +57,30 @@ TIME_RELATIVE_TOLERANCE = 1e-9
 #: the platform folders of the FMU's runtime: FMI 2.0's, FMI 3.0's (fmi/packaging.py builds into them)
 PLATFORMS = ("linux64", "x86_64-linux")
 #: the instance's modes, by the code stored in the buffer's mode slot: the FMI states of the shim's state machine
-#: (fmi/native/fmu_shim.c STATE_*; keep the two in step).  "error": the model failed; only gets, FMU state,
-#: reset and free are then legal
+#: (fmi/native/shim.h SHIM_*, in this order; tests/test_fmus.py checks it).  "error": the model failed; only
+#: gets, FMU state, reset and free are then legal
 MODES = ("instantiated", "initialization", "step", "error", "terminated")
+_GET_STATES = ("initialization", "step", "error", "terminated")
+_SET_STATES = ("instantiated", "initialization", "step")
+#: FMI 2.0's state table (as the Modelica Reference-FMUs' fmi2Functions.c): the modes in which each call is
+#: legal; fmi2Instantiate, fmi2FreeInstance and fmi2Reset are legal in every mode.  Declared here once:
+#: fmi/native/fmi2_functions.c's LEGAL_* masks are held to it by tests/test_fmus.py, and the property tests'
+#: oracle reads it (tests/test_properties.py)
+FMI2_LEGAL = {
+    "fmi2SetupExperiment": ("instantiated",),
+    "fmi2EnterInitializationMode": ("instantiated",),
+    "fmi2ExitInitializationMode": ("initialization",),
+    "fmi2DoStep": ("step",),
+    "fmi2Terminate": ("step",),
+    **dict.fromkeys(("fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString"), _GET_STATES),
+    **dict.fromkeys(("fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean", "fmi2SetString"), _SET_STATES),
+    **dict.fromkeys(("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize",
+                     "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate"), MODES),
+    **dict.fromkeys(("fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus",
+                     "fmi2GetStringStatus"), ("step", "error", "terminated")),
+}
+#: a parameter (variability fixed) takes a new value only in these modes
+FIXED_PARAMETER_MODES = ("instantiated", "initialization")
 #: the mode slot's value in step mode, which every step and every refresh reads
 _STEP = float(MODES.index("step"))
 #: the keys of a serialized state (:meth:`BlockSlave._get_fmu_state`)
@@ -247,7 +268,7 @@ class BlockSlave(Fmi2Slave):
 
     # ---- setters (the shim checks and applies sets itself; these serve a host without it) -----------
     def _set_parameter(self, vr: int, spec: ParameterSpec, value: Any) -> None:
-        if self.mode in ("step", "error"):
+        if self.mode not in FIXED_PARAMETER_MODES:
             self.error(f"parameter {spec.name} is fixed after initialisation; value {value!r} not applied")
             return
         try:
@@ -261,8 +282,7 @@ class BlockSlave(Fmi2Slave):
         if isinstance(value, float) and not math.isfinite(value):
             self.error(f"input {sig.name} = {value!r}: not finite; the previous value {self._buf[vr]!r} is kept")
             return
-        reason = (f"must be >= {sig.min:g}" if sig.min is not None and value < sig.min else
-                  f"must be <= {sig.max:g}" if sig.max is not None and value > sig.max else None)
+        reason = real_value_error(sig, float(value))
         if reason:  # the shim's wording (fmu_shim.c set_value)
             self.error(f"input {sig.name} = {value!r}: {reason}; the previous value {self._buf[vr]!r} is kept")
             return
@@ -448,7 +468,7 @@ class BlockSlave(Fmi2Slave):
                 raise InvalidState(f"parameter {spec.name} = {v!r}: {e.reason}") from None
         for vr, sig in zip(range(self._in_lo, self._out_hi), self.block.INPUTS + self.block.OUTPUTS):
             v = buffer[vr]
-            if not math.isfinite(v) or (sig.min is not None and v < sig.min) or (sig.max is not None and v > sig.max):
+            if real_value_error(sig, v) is not None:
                 bounds = f"[{sig.min if sig.min is not None else '-inf'}, {sig.max if sig.max is not None else 'inf'}]"
                 raise InvalidState(f"{sig.name} = {v!r}: not a finite number within {bounds}")
         return values

@@ -81,20 +81,15 @@ class ParameterSpec:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(self.name, value, "expected a number")
         value = float(value)
-        if math.isnan(value):
-            raise ParameterError(self.name, value, "NaN is not allowed")
-        if math.isinf(value) and not (self.allow_inf and value > 0):
-            raise ParameterError(self.name, value, "must be finite")
-        self._check_range(value)
+        reason = real_value_error(self, value)
+        if reason:
+            raise ParameterError(self.name, value, reason)
         return value
 
     def _check_range(self, value: float) -> None:
-        if self.min is not None:
-            if value < self.min or (self.min_exclusive and value == self.min):
-                op = ">" if self.min_exclusive else ">="
-                raise ParameterError(self.name, value, f"must be {op} {self.min:g}")
-        if self.max is not None and value > self.max:
-            raise ParameterError(self.name, value, f"must be <= {self.max:g}")
+        reason = _range_error(self, value)
+        if reason:
+            raise ParameterError(self.name, value, reason)
 
     def choice_name(self, code: int) -> str:
         """The enumeration name for an integer code."""
@@ -103,6 +98,30 @@ class ParameterSpec:
             if val == code:
                 return key
         raise ParameterError(self.name, code, f"expected one of {dict(self.choices)}")
+
+
+def _range_error(spec: Any, value: float) -> str | None:
+    """Why ``value`` is outside the declared [min, max] of ``spec`` (min strict with ``min_exclusive``)."""
+    if spec.min is not None and (value < spec.min or (getattr(spec, "min_exclusive", False) and value == spec.min)):
+        return f"must be {'>' if getattr(spec, 'min_exclusive', False) else '>='} {spec.min:g}"
+    if spec.max is not None and value > spec.max:
+        return f"must be <= {spec.max:g}"
+    return None
+
+
+def real_value_error(spec: Any, value: float) -> str | None:
+    """Why a real ``value`` is refused for ``spec`` (a :class:`ParameterSpec`, or a :class:`SignalSpec` for an
+    input), as an FMU receives it; None when it is taken.  NaN never; an infinity only +inf where ``allow_inf``
+    says so; for a Boolean 0 or 1; else within [min, max].  The one rule: :meth:`ParameterSpec.check`, the
+    slave's inputs and states (fmi/slave.py), and the FMUs' C side, whose variable table carries these same
+    declarations (fmi/packaging.py; the property tests hold the C side to this function)."""
+    if math.isnan(value):
+        return "NaN is not allowed"
+    if math.isinf(value) and not (getattr(spec, "allow_inf", False) and value > 0):
+        return "must be finite"
+    if spec.kind is bool:
+        return None if value in (0.0, 1.0) else "expected a boolean"
+    return _range_error(spec, value)
 
 
 def spec_table(specs: Iterable[ParameterSpec]) -> dict[str, ParameterSpec]:
