@@ -1,11 +1,20 @@
+import os
 import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
 from paths import ROOT, SCENARIOS  # noqa: F401 - SCENARIOS for the tests that import it from here
 
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
+
+# Hypothesis: example counts that fit the suite's time; SUPERCAV_HYPOTHESIS_PROFILE=nightly tries 20 times as many
+settings.register_profile("suite", max_examples=40, deadline=None,
+                          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+settings.register_profile("nightly", max_examples=800, deadline=None,
+                          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+settings.load_profile(os.environ.get("SUPERCAV_HYPOTHESIS_PROFILE", "suite"))
 
 
 @pytest.fixture(scope="session")
@@ -37,3 +46,10 @@ def fmus_of(request):
             self[version] = request.getfixturevalue(fixtures[version])
             return self[version]
     return Built()
+
+
+@pytest.fixture(scope="session")
+def c_host(tmp_path_factory):
+    """tests/c_host/fmu_host.c, a host with no Python in it, built once per test session."""
+    from fmi_helpers import build_c_host
+    return build_c_host(tmp_path_factory.mktemp("host"))

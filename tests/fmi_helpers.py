@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import ctypes
 import shutil
+import subprocess
 import tempfile
+from pathlib import Path
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
@@ -128,3 +130,18 @@ class Instance3:
         self.fmu.freeInstance()
         if self.own_dir:
             shutil.rmtree(self.dir, ignore_errors=True)
+
+
+#: the C hosts' sources (tests/c_host/)
+C_HOSTS = Path(__file__).resolve().parent / "c_host"
+
+
+def build_c_host(dest: Path, source: str = "fmu_host.c", flags: tuple[str, ...] = (),
+                 libs: tuple[str, ...] = ("-ldl", "-lm")) -> Path:
+    """A C host of tests/c_host/ compiled into the folder ``dest`` against FMPy's FMI headers (one set of
+    flags, -O1 -Wall, plus ``flags``: the sanitizers' build adds theirs)."""
+    import fmpy
+    exe = dest / Path(source).stem
+    subprocess.run(["gcc", "-O1", "-Wall", *flags, f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+                    str(C_HOSTS / source), "-o", str(exe), *libs], check=True)
+    return exe

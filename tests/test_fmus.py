@@ -121,15 +121,6 @@ def test_fault_fmu_equals_the_library(fmus, reference_run):
 # ---------------------------------------------------------------------------------------------
 # A host with no Python in it
 # ---------------------------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def c_host(tmp_path_factory):
-    import fmpy
-    exe = tmp_path_factory.mktemp("host") / "fmu_host"
-    subprocess.run(["gcc", "-O1", "-Wall", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
-                    str(ROOT / "tests" / "c_host" / "fmu_host.c"), "-o", str(exe), "-ldl", "-lm"], check=True)
-    return exe
-
-
 def run_c_host(c_host, fmu, *commands):
     md = read_model_description(str(fmu))
     d = extract(str(fmu))

@@ -319,7 +319,7 @@ def test_results_survive_a_sigkill_mid_run_and_the_leftovers_are_cleaned(tmp_pat
 
 def test_the_one_value_rule_on_hand_made_declarations():
     """model/specs.py real_value_error: the rule the parameters' check, the slave's inputs and states and the
-    FMUs' C side (held to it by tests/test_properties.py) share."""
+    FMUs' C side (held to it by tests/test_fmi_call_sequences.py) share."""
     from supercav_cosim.model.specs import ParameterError, ParameterSpec, SignalSpec, real_value_error
     rate = ParameterSpec("rate", float, math.inf, "a rate limit", "rad/s", min=0.0, min_exclusive=True,
                          allow_inf=True)

@@ -80,16 +80,13 @@ def _hidden_pythons():
                     reason="needs root and unshare(1) for a private mount namespace (CI runs as root)")
 @pytest.mark.parametrize("version", FMI_VERSIONS)
 @pytest.mark.parametrize("model", MODELS)
-def test_fmu_runs_where_no_python_is_installed(fmus_of, model, version, tmp_path):
+def test_fmu_runs_where_no_python_is_installed(fmus_of, model, version, tmp_path, c_host):
     """The C host (FMI 2.0 or FMI 3.0, by the FMU) in a private mount namespace where the Python that built the
     FMU, and every other Python on the machine, is covered (a tmpfs over each installation, /dev/null over each
     interpreter and libpython), with an empty environment: it instantiates, steps 20 s and gives the library's
     outputs, bit for bit."""
-    import fmpy
     fmus = fmus_of[version]
-    host = tmp_path / "fmu_host"
-    subprocess.run(["gcc", "-O2", f"-I{Path(fmpy.__file__).parent / 'c-code'}", str(ROOT / "tests/c_host/fmu_host.c"),
-                    "-o", str(host), "-ldl", "-lm"], check=True)
+    host = c_host
     unzipped = tmp_path / "fmu"
     extract(str(fmus[model]), str(unzipped))
     md = read_model_description(str(fmus[model]))

@@ -1,7 +1,7 @@
 """The FMI tests that run in a C host, again: with the FMUs' shim built with AddressSanitizer and
 UndefinedBehaviorSanitizer (``SUPERCAV_SHIM_CFLAGS``, fmi/packaging.py) and the hosts built with them.
 
-The tests are the same functions as in test_fmus, test_properties and test_threads, collected here with this
+The tests are the same functions as in test_fmus, test_fmi_call_sequences and test_threads, collected here with this
 module's fixtures (sanitized FMUs and hosts) in place of theirs.  A sanitizer report fails a test: UBSan is
 built not to recover (the host exits non-zero), ASan exits non-zero on its first report, LeakSanitizer at exit
 (the interpreter's own allocations, never freed by design, are suppressed: tests/c_host/sanitizer_hooks.h),
@@ -12,19 +12,22 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from fmi_helpers import build_c_host
 from hypothesis import settings
-from paths import ROOT
+from test_fmi_call_sequences import (  # noqa: F401 - collected here
+    test_random_fmi_call_sequences_get_the_state_machines_answers,
+    unzipped,
+)
 from test_fmus import (  # noqa: F401 - collected here
     test_controller_and_faults_run_in_a_c_host,
     test_nan_input_in_a_c_host_is_an_error_that_is_logged,
     test_plant_runs_in_a_c_host,
 )
-from test_properties import test_random_fmi_call_sequences_get_the_state_machines_answers, unzipped  # noqa: F401
 from test_threads import test_threads_give_the_sequential_results_bit_for_bit  # noqa: F401
 
 from supercav_cosim.fmi.packaging import SHIM_CFLAGS_VARIABLE
 
-#: 10 random call sequences an FMU here (test_properties' "suite" profile: 40): a sanitized host runs about
+#: 10 random call sequences an FMU here (conftest.py's "suite" profile: 40): a sanitized host runs about
 #: 3 x slower.  SUPERCAV_HYPOTHESIS_PROFILE=nightly still runs 800.
 settings.register_profile("sanitized", parent=settings.get_profile("suite"), max_examples=10)
 SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", "-g"]
@@ -56,11 +59,7 @@ def fmus_of(fmus, fmus3):
 
 
 def _sanitized_host(tmp_path_factory, source: str, *libs: str) -> Path:
-    import fmpy
-    exe = tmp_path_factory.mktemp("sanitized_host") / Path(source).stem
-    subprocess.run(["gcc", "-O1", "-Wall", *SANITIZE, f"-I{Path(fmpy.__file__).parent / 'c-code'}",
-                    str(ROOT / "tests" / "c_host" / source), "-o", str(exe), "-ldl", *libs], check=True)
-    return exe
+    return build_c_host(tmp_path_factory.mktemp("sanitized_host"), source, tuple(SANITIZE), ("-ldl", *libs))
 
 
 @pytest.fixture(scope="module")

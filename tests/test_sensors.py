@@ -200,10 +200,9 @@ def _noise_by_hand(n, std=0.01, seed=5):
     return [std * standard_normal(seed, 1, k) for k in range(n)]
 
 
-def test_noise_is_the_same_bytes_in_a_c_host_fmpy_and_libcosim(fmus, tmp_path):
+def test_noise_is_the_same_bytes_in_a_c_host_fmpy_and_libcosim(fmus, tmp_path, c_host):
     """theta_meas of the FMU alone (its true inputs at 0) after each doStep: 0.01 n_k, n_k of seed 5, stream 1
     (theta), in a plain C host (tests/c_host/fmu_host.c), in fmpy's simulate_fmu and in DNV libcosim."""
-    import fmpy
     from fmpy import extract
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
@@ -213,9 +212,7 @@ def test_noise_is_the_same_bytes_in_a_c_host_fmpy_and_libcosim(fmus, tmp_path):
     md = read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
 
-    host = tmp_path / "fmu_host"
-    subprocess.run(["gcc", "-O1", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
-                    str(ROOT / "tests" / "c_host" / "fmu_host.c"), "-o", str(host), "-ldl", "-lm"], check=True)
+    host = c_host
     cmds = ["instantiate", "s", "setb", vr["theta.noise.enabled"], 1, "set", vr["theta.noise.std"], 0.01,
             "seti", vr["theta.noise.seed"], 5, "init", 0] + ["step", 1, 0.001, "get", vr["theta_meas"]] * steps
     r = subprocess.run([str(host), extract(str(fmu), str(tmp_path / "x")), md.coSimulation.modelIdentifier, md.guid,

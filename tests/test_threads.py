@@ -2,12 +2,10 @@
 instances stepped at the same time from two threads, and one instance stepped from alternating threads, give
 what a sequential run gives, bit for bit; for the FMI 2.0 and the FMI 3.0 FMUs."""
 import subprocess
-from pathlib import Path
 
 import pytest
-from fmi_helpers import FMI_VERSIONS, MODELS
+from fmi_helpers import FMI_VERSIONS, MODELS, build_c_host
 from fmpy import extract, read_model_description
-from paths import ROOT
 
 INPUTS = {"SupercavitatingVehicle": {"delta_f": 0.02, "delta_c": -0.01},
           "AdaptiveFTCController": {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02},
@@ -18,12 +16,7 @@ assert set(INPUTS) == set(MODELS), "every FMU of the loop needs its inputs here"
 
 @pytest.fixture(scope="module")
 def thread_host(tmp_path_factory):
-    import fmpy
-    exe = tmp_path_factory.mktemp("threads") / "thread_host"
-    subprocess.run(["gcc", "-O2", "-Wall", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
-                    str(ROOT / "tests" / "c_host" / "thread_host.c"), "-o", str(exe), "-ldl", "-lpthread"],
-                   check=True)
-    return exe
+    return build_c_host(tmp_path_factory.mktemp("threads"), "thread_host.c", libs=("-ldl", "-lpthread"))
 
 
 def _run(thread_host, fmu, unzipped, mode, steps=300, h=0.01):

@@ -65,7 +65,7 @@ _SET_STATES = ("instantiated", "initialization", "step")
 #: FMI 2.0's state table (as the Modelica Reference-FMUs' fmi2Functions.c): the modes in which each call is
 #: legal; fmi2Instantiate, fmi2FreeInstance and fmi2Reset are legal in every mode.  Declared here once:
 #: fmi/native/fmi2_functions.c's LEGAL_* masks are held to it by tests/test_fmus.py, and the property tests'
-#: oracle reads it (tests/test_properties.py)
+#: oracle reads it (tests/test_fmi_call_sequences.py)
 FMI2_LEGAL = {
     "fmi2SetupExperiment": ("instantiated",),
     "fmi2EnterInitializationMode": ("instantiated",),
