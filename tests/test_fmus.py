@@ -282,6 +282,8 @@ def test_logging_honours_set_debug_logging_and_categories(fmus):
     (0.01, 0.0, "communicationStepSize must be finite and > 0 but was 0.0"),
     (0.01, -0.01, "communicationStepSize must be finite and > 0 but was -0.01"),
     (0.01, math.nan, "communicationStepSize must be finite and > 0 but was nan"),
+    (0.01, math.inf, "communicationStepSize must be finite and > 0 but was inf"),
+    (math.nan, 0.01, "expected currentCommunicationPoint = 0.01 but was nan"),
 ])
 def test_do_step_at_another_time_or_with_a_bad_step_is_refused_with_both_numbers(fmus, model, t, h, expected):
     """As the Modelica Reference-FMUs do: fmi2Error, a message with the numbers; the state is untouched, so
@@ -373,6 +375,21 @@ def test_two_instances_in_one_process_are_independent(fmus):
     assert a.get("z", "theta", "w", "q") == pytest.approx(xa, rel=1e-12)
     assert b.get("z", "theta", "w", "q") == pytest.approx(xb, rel=1e-12)
     a.free()
+    b.free()
+    # and the values the shim holds on the C side: parameters, inputs, outputs; freeing one leaves the other's
+    a = Instance(fmus["ActuatorFaultInjector"], "a")
+    b = Instance(fmus["ActuatorFaultInjector"], "b")
+    a.initialize(fin__u_max=0.2)
+    b.initialize()
+    a.set(delta_f_cmd=0.5, delta_c_cmd=0.1)
+    b.set(delta_f_cmd=-0.3, delta_c_cmd=0.0)
+    assert a.get("fin.u_max", "delta_f_cmd") == [0.2, 0.5]
+    assert b.get("fin.u_max", "delta_f_cmd") == [math.inf, -0.3]
+    a.fmu.doStep(0.0, 0.01)
+    b.fmu.doStep(0.0, 0.01)
+    assert a.get("delta_f") == [0.2] and b.get("delta_f") == [-0.3]
+    a.free()
+    assert b.get("delta_f_cmd") == [-0.3]
     b.free()
 
 
@@ -478,11 +495,15 @@ def test_fmu_state_round_trip_restores_everything(fmus, model, inputs, params):
             inst.fmu.doStep(t + k * 0.005, 0.005)
         return inst.get(*outs)
 
+    ins = [v.name for v in inst.md.modelVariables if v.causality == "input" and v.type == "Real"]
+    held = inst.get(*ins, *outs)   # the C side's values at the state, inputs included
     after = advance(10)
     inst.fmu.setFMUstate(state)
+    assert inst.get(*ins, *outs) == held
     assert advance(10) == after
     restored = inst.fmu.deSerializeFMUstate(serialized)
     inst.fmu.setFMUstate(restored)
+    assert inst.get(*ins, *outs) == held
     assert advance(10) == after
     inst.fmu.freeFMUstate(state)
     inst.fmu.freeFMUstate(restored)

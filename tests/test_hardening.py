@@ -103,14 +103,14 @@ def test_illegal_calls_are_errors_that_name_the_function_and_the_state(fmus, mod
 
 
 @pytest.mark.parametrize("model", MODELS)
-def test_bad_step_arguments_and_unsupported_calls_are_errors(fmus, model):
+def test_unsupported_calls_are_errors(fmus, model):
+    """fmi2CancelStep (no asynchronous steps) is refused and logged, and leaves the instance as it was; the bad
+    step arguments: tests/test_fmus.py."""
     inst = Instance(fmus[model])
     _in_step(inst)
-    for t, h in ((0.0, -1e-3), (0.0, math.nan), (0.0, math.inf), (0.5, 1e-3), (math.nan, 1e-3)):
-        assert _step(inst, t, h) == FMI2_ERROR, (t, h)
     assert _raw(inst, "fmi2CancelStep") == FMI2_ERROR
     assert any("not supported" in m for m in inst.errors())
-    assert _step(inst, 0.0, 1e-3) == FMI2_OK  # argument errors leave the instance as it was
+    assert _step(inst, 0.0, 1e-3) == FMI2_OK
     inst.free()
 
 

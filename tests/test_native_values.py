@@ -98,40 +98,6 @@ def test_unknown_value_reference_and_wrong_type_are_errors(fmus):
     p.free()
 
 
-def test_fmu_state_round_trip_includes_the_c_side_values(fmus):
-    c = Instance(fmus["AdaptiveFTCController"])
-    c.initialize(**{"reference__z": -1.0})
-    c.set(z=0.1, theta=0.01, w=1.0, q=0.0)
-    c.fmu.doStep(0.0, 0.001)
-    state = c.fmu.getFMUstate()
-    before = c.get("z", "theta", "w", "q", "delta_f_cmd", "rho_hat_1")
-    c.set(z=-0.5, theta=-0.02, w=0.0, q=0.1)
-    c.fmu.doStep(0.001, 0.001)
-    assert c.get("z", "delta_f_cmd") != before[0:1] + before[4:5]
-    c.fmu.setFMUstate(state)
-    assert c.get("z", "theta", "w", "q", "delta_f_cmd", "rho_hat_1") == before
-    c.fmu.doStep(0.001, 0.001)  # and the time came back too
-    c.fmu.freeFMUstate(state)
-    c.free()
-
-
-def test_two_instances_never_share_c_side_values(fmus):
-    a = Instance(fmus["ActuatorFaultInjector"], "a")
-    b = Instance(fmus["ActuatorFaultInjector"], "b")
-    a.initialize(fin__u_max=0.2)
-    b.initialize()
-    a.set(delta_f_cmd=0.5, delta_c_cmd=0.1)
-    b.set(delta_f_cmd=-0.3, delta_c_cmd=0.0)
-    assert a.get("fin.u_max", "delta_f_cmd") == [0.2, 0.5]
-    assert b.get("fin.u_max", "delta_f_cmd") == [math.inf, -0.3]
-    a.fmu.doStep(0.0, 0.01)
-    b.fmu.doStep(0.0, 0.01)
-    assert a.get("delta_f") == [0.2] and b.get("delta_f") == [-0.3]
-    a.free()
-    assert b.get("delta_f_cmd") == [-0.3]  # freeing a leaves b's memory alone
-    b.free()
-
-
 def test_reset_writes_the_start_values_back(fmus):
     p = Instance(fmus["SupercavitatingVehicle"])
     p.initialize(w0=3.0)
