@@ -169,6 +169,20 @@ def test_one_depth_integral_for_both_walls_centres_the_bounce():
     assert np.abs(error).max() < 0.05
 
 
+
+def test_a_servo_seen_slow_is_commanded_from_where_it_is():
+    """The fin at 1.6 rad/s (92 deg/s) while the law believes 200 deg/s: the monitor sees it slow within the
+    step's first 0.03 s and gives the law its rate.  With the command filter going on from the command the
+    servo had not reached, the law limit-cycled (3.5 m of depth error over 12-20 s); started again from the
+    position the servo reports, it holds the depth as the same law told the rate from the start does (2.9 mm
+    both)."""
+    slow = ["actuators.fin.rate=1.6", "controller.limits.fin.rate=3.490658503988659"]
+    seen = _law_runs(slow, laws=("ftc_active",))["ftc_active"]
+    told = _law_runs(["actuators.fin.rate=1.6"], laws=("ftc_constrained",))["ftc_constrained"]
+    for run in (seen, told):
+        assert np.abs(run["plant.z"] + 1.0)[run.time >= 12.0].max() < 0.005
+    assert not seen["controller.fin_locked"].any()       # slow, not locked
+
 def test_the_lock_campaign_is_the_union_of_its_products():
     from supercav_cosim.campaign import cases, load_campaign
     from supercav_cosim.project import campaign_dir

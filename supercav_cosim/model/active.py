@@ -10,8 +10,9 @@ healthy servo with those limits has reached it exactly.  The residual is r_k = |
   on every sample for ``fdi.persistence`` seconds (a slow servo moves, so it is not taken for a lock);
 * released (back to the constrained FTC): |p_k - lock angle| > ``fdi.release_threshold``;
 * slow: detected and moving, through ``fdi.persistence`` seconds, never faster than 0.95 of the rate the law
-  believes in: the law is given the fastest speed seen as that actuator's rate limit from then on (its command
-  filter then asks for no more than the servo does, which command-filtered backstepping needs).
+  believes in: the law is given the fastest speed seen as that actuator's rate limit from then on, and its command
+  filter starts again from the position that servo reports (it then asks for no more than the servo does, from
+  where the servo is, which command-filtered backstepping needs).
 
 Loss of effectiveness and the additive fault act after the servo's position (Eq 18), so they leave r = 0:
 they are the adaptive law's business, not the monitor's.

@@ -382,7 +382,16 @@ class ControllerBlock(Block):
         locked = [i for i, m in enumerate(monitors) if m.locked]
         new = ActiveMemory(monitors, mem.sigma if locked else 0.0, t)
         limits = ActuatorLimits(cfg.limits.u_max, tuple(min(r, m.rate) for r, m in zip(cfg.limits.rate, monitors)))
-        if limits != cfg.limits:  # a servo seen slower than believed: the constrained law with its rate
+        if limits != cfg.limits:
+            # a servo seen slower than believed: the constrained law with the rate seen; at the sample it is seen,
+            # the command filter starts again from the position that servo reports, not from the command it had
+            # not reached (the fin at 80-92 deg/s against 200 believed then had the law limit-cycle, 3.5-5.2 m of
+            # depth error, where the same law told the rate from the start holds 3 mm).  Only then: from the
+            # position at every sample, the command would never be more than one step from it and a lock that
+            # followed would raise no residual
+            seen_now = [m.rate != old.rate for m, old in zip(monitors, mem.monitors)]
+            if any(seen_now) and f.t_prev is not None:
+                f = f._replace(command=tuple(inputs[14 + i] if seen_now[i] else f.command[i] for i in range(2)))
             sample = constrained_ftc_control(inputs[:4], ref, cfg.model, cfg.gains, self.rho_hat, f, limits, t)
         if not locked:
             return sample, ref, new
