@@ -42,11 +42,7 @@ def lock_lines(rows: list[Mapping[str, str]], laws: list[str]) -> list[str]:
     lines = ["", "Over the feasible cases (every locked actuator's deflection at the lock has a level trim within "
              "the other's limit, model/trim.py):", "",
              "| law | feasible cases | success | rate | 95 % interval (Wilson) | diverged |",
-             "|---|---|---|---|---|---|"]
-    for law in laws:
-        n, ok, diverged, _ = law_counts(feasible, law)
-        lo, hi = wilson(ok, n)
-        lines.append(f"| {law} | {n} | {ok} | {ok / max(1, n):.3f} | {lo:.3f}-{hi:.3f} | {diverged} |")
+             "|---|---|---|---|---|---|", *_rate_rows(feasible, laws, errors=False)]
     lines += ["", "The monitor (ftc_active; the other laws have none): times after the lock's onset (release: after "
               "its end), over the cases where it happened; false isolations: an actuator isolated while not locked.",
               "", "| law | actuator | locks | detected | median / max detection [s] | isolated | "
@@ -104,12 +100,19 @@ def _summary_head(campaign: Campaign, rows: list[dict], swept: list[dict], laws:
                           f"{' >= ' + format(b.above, 'g') if b.above is not None else ''}" for b in campaign.success)
                 or "nothing else") + ".", "",
              "| law | cases | success | rate | 95 % interval (Wilson) | diverged | errors |",
-             "|---|---|---|---|---|---|---|"]
-    for law in laws:
-        n, ok, diverged, errors = law_counts(rows, law)
-        lo, hi = wilson(ok, n)
-        lines.append(f"| {law} | {n} | {ok} | {ok / max(1, n):.3f} | {lo:.3f}-{hi:.3f} | {diverged} | {errors} |")
+             "|---|---|---|---|---|---|---|", *_rate_rows(rows, laws, errors=True)]
     return lines
+
+
+def _rate_rows(rows: list[Mapping[str, str]], laws: list[str], errors: bool) -> list[str]:
+    """A table row per law: cases, successes, rate, its Wilson interval, divergences (and errors)."""
+    out = []
+    for law in laws:
+        n, ok, diverged, failed = law_counts(rows, law)
+        lo, hi = wilson(ok, n)
+        out.append(f"| {law} | {n} | {ok} | {ok / max(1, n):.3f} | {lo:.3f}-{hi:.3f} | {diverged} |"
+                   + (f" {failed} |" if errors else ""))
+    return out
 
 
 def _value(r: dict, key: str) -> float:
