@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Mapping
 
 from .campaign_schema import Campaign, recorded_campaign, toml_literal
+from .templates import render_lines
 
 
 def wilson(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -36,18 +37,17 @@ def lock_lines(rows: list[Mapping[str, str]], laws: list[str]) -> list[str]:
     if not any(r.get(f"lock.{a}.onset") for r in rows for a in ("fin", "cavitator")):
         counts = {law: sum(int(float(r.get("false_isolations") or 0)) for r in rows if r["law"] == law)
                   for law in laws}
-        return ["", "No actuator locks in these cases; false isolations (an actuator isolated as locked by "
-                "ftc_active's monitor): " + ", ".join(f"{law} {n}" for law, n in counts.items()) + "."]
+        return render_lines("campaign_no_locks.md",
+                            {"false_isolations": ", ".join(f"{law} {n}" for law, n in counts.items())})
     feasible = [r for r in rows if r.get("feasible") == "true"]
-    lines = ["", "Over the feasible cases (every locked actuator's deflection at the lock has a level trim within "
-             "the other's limit, model/trim.py):", "",
-             "| law | feasible cases | success | rate | 95 % interval (Wilson) | diverged |",
-             "|---|---|---|---|---|---|", *_rate_rows(feasible, laws, errors=False)]
-    lines += ["", "The monitor (ftc_active; the other laws have none): times after the lock's onset (release: after "
-              "its end), over the cases where it happened; false isolations: an actuator isolated while not locked.",
-              "", "| law | actuator | locks | detected | median / max detection [s] | isolated | "
-              "median / max isolation [s] | released (of the ended locks) | false isolations |",
-              "|---|---|---|---|---|---|---|---|---|"]
+    return render_lines("campaign_locks.md", {"feasible_rates": "\n".join(_rate_rows(feasible, laws, errors=False)),
+                                              "monitor_rows": "\n".join(_monitor_rows(rows, laws))})
+
+
+def _monitor_rows(rows: list[Mapping[str, str]], laws: list[str]) -> list[str]:
+    """A row per law and locked actuator: locks, detections and isolations with their median and max times
+    after the onset, releases of the locks that ended, and the law's false isolations."""
+    lines = []
     for law in laws:
         lr = [r for r in rows if r["law"] == law]
         false = sum(int(float(r.get("false_isolations") or 0)) for r in lr)
@@ -92,16 +92,14 @@ def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
 
 def _summary_head(campaign: Campaign, rows: list[dict], swept: list[dict], laws: list[str]) -> list[str]:
     """The summary's title, description, success rule and table of successes per law."""
-    lines = [f"# Campaign {campaign.path.stem}", "", campaign.description, "",
-             f"Base scenario `{campaign.scenario_source}`; {len(rows) // max(1, len(laws))} cases"
-             + (f" (and {len(swept) // max(1, len(laws))} of the sweep, below)" if swept else "") + ", laws "
-             f"{', '.join(laws)}. Success: no divergence and "
-             + (", ".join(f"{b.column} {'<= ' + format(b.below, 'g') if b.below is not None else ''}"
-                          f"{' >= ' + format(b.above, 'g') if b.above is not None else ''}" for b in campaign.success)
-                or "nothing else") + ".", "",
-             "| law | cases | success | rate | 95 % interval (Wilson) | diverged | errors |",
-             "|---|---|---|---|---|---|---|", *_rate_rows(rows, laws, errors=True)]
-    return lines
+    success = ", ".join(f"{b.column} {'<= ' + format(b.below, 'g') if b.below is not None else ''}"
+                        f"{' >= ' + format(b.above, 'g') if b.above is not None else ''}" for b in campaign.success)
+    return render_lines("campaign_summary.md", {
+        "name": campaign.path.stem, "description": campaign.description, "scenario": campaign.scenario_source,
+        "cases": str(len(rows) // max(1, len(laws))),
+        "swept": f" (and {len(swept) // max(1, len(laws))} of the sweep, below)" if swept else "",
+        "laws": ", ".join(laws), "success": success or "nothing else",
+        "rates": "\n".join(_rate_rows(rows, laws, errors=True))})
 
 
 def _rate_rows(rows: list[Mapping[str, str]], laws: list[str], errors: bool) -> list[str]:
@@ -159,7 +157,7 @@ def _heatmap(out: Path, campaign: Campaign, rows: list[dict], laws: list[str], m
     fig.tight_layout()
     fig.savefig(out / "heatmap.png", dpi=90)
     plt.close(fig)
-    return ["", "![heatmap](heatmap.png)", ""]
+    return render_lines("campaign_heatmap.md", {})
 
 
 def _cdf_plot(out: Path, rows: list[dict], laws: list[str], metric: str) -> list[str]:
@@ -184,9 +182,7 @@ def _cdf_plot(out: Path, rows: list[dict], laws: list[str], metric: str) -> list
     fig.tight_layout()
     fig.savefig(out / "cdf.png", dpi=90)
     plt.close(fig)
-    return ["", "Empirical CDFs over all cases; a case that diverged, or never recovered within the scenario's "
-            "tolerance, never reaches the curve (so each curve ends below 1):", "",
-            "![cdf](cdf.png)", ""]
+    return render_lines("campaign_cdf.md", {})
 
 
 def _sweep_lines(campaign: Campaign, swept: list[dict], laws: list[str], metric: str) -> list[str]:
@@ -194,10 +190,7 @@ def _sweep_lines(campaign: Campaign, swept: list[dict], laws: list[str], metric:
     lines = []
     for key in campaign.sweep:
         fixed = ", ".join(f"{k} = {toml_literal(v)}" for k, v in campaign.sweep_with.items())
-        lines += ["", f"Sweep of `{key}` (the rest as the base scenario{', with ' + fixed if fixed else ''}): "
-                  "success (o) or not (x, d = diverged), and "
-                  f"{metric} in m, per law:", "", "| " + key + " | " + " | ".join(laws) + " |",
-                  "|---" * (1 + len(laws)) + "|"]
+        rows = []
         for v in campaign.sweep[key]:
             cells = []
             for law in laws:
@@ -207,5 +200,9 @@ def _sweep_lines(campaign: Campaign, swept: list[dict], laws: list[str], metric:
                 else:
                     mark = "o" if r["success"] == "true" else ("d" if r["outcome"] == "diverged" else "x")
                     cells.append(f"{mark} {_value(r, metric):.3g}")
-            lines.append((f"| {v:g} | " if isinstance(v, float) else f"| {v} | ") + " | ".join(cells) + " |")
+            rows.append((f"| {v:g} | " if isinstance(v, float) else f"| {v} | ") + " | ".join(cells) + " |")
+        lines += render_lines("campaign_sweep.md", {
+            "key": key, "fixed": ", with " + fixed if fixed else "", "metric": metric,
+            "header": "| " + key + " | " + " | ".join(laws) + " |", "separator": "|---" * (1 + len(laws)) + "|",
+            "rows": "\n".join(rows)})
     return lines

@@ -21,3 +21,19 @@ def test_report_writes_figures_and_claims(tmp_path):
     assert any("tracks better" in line and line.rstrip().endswith("| reproduced |") for line in rows)
     for png in pngs:
         assert f"]({png})" in text
+
+
+def test_a_template_needs_every_value_and_a_placeholder_for_each():
+    """supercav_cosim/templates: a report that silently drops a table, or shows ``${x}``, is refused."""
+    import pytest
+
+    from supercav_cosim.templates import render_lines, render_template
+    values = {"key": "plant.sigma", "fixed": "", "metric": "iae.z", "header": "| k | ftc |", "separator": "|---|---|",
+              "rows": "| 0.03 | o 0.1 |"}
+    lines = render_lines("campaign_sweep.md", values)
+    assert lines[0] == "" and lines[1].startswith("Sweep of `plant.sigma` (the rest as the base scenario)")
+    assert lines[-1] == "| 0.03 | o 0.1 |"
+    with pytest.raises(KeyError, match=r"no value for \['rows'\]"):
+        render_template("campaign_sweep.md", {k: v for k, v in values.items() if k != "rows"})
+    with pytest.raises(KeyError, match=r"no placeholder for \['extra'\]"):
+        render_template("campaign_sweep.md", {**values, "extra": "x"})

@@ -24,3 +24,10 @@ def render_template(name: str, values: Mapping[str, str]) -> str:
         raise KeyError(f"templates/{name}: no value for {sorted(names - set(values))}, "
                        f"no placeholder for {sorted(set(values) - names)}")
     return template.substitute(values)
+
+
+def render_lines(name: str, values: Mapping[str, str]) -> list[str]:
+    """:func:`render_template` as lines: the text less its last newline, split at the others (a template
+    that is a piece of a report, joined to the rest by newlines)."""
+    text = render_template(name, values)
+    return (text[:-1] if text.endswith("\n") else text).split("\n")
