@@ -35,13 +35,16 @@ def lock_lines(rows: list[Mapping[str, str]], laws: list[str]) -> list[str]:
     if not any(r.get("feasible") for r in rows):
         return []
     if not any(r.get(f"lock.{a}.onset") for r in rows for a in ("fin", "cavitator")):
-        counts = {law: sum(int(float(r.get("false_isolations") or 0)) for r in rows if r["law"] == law)
-                  for law in laws}
         return render_lines("campaign_no_locks.md",
-                            {"false_isolations": ", ".join(f"{law} {n}" for law, n in counts.items())})
+                            {"false_isolations": ", ".join(f"{law} {_false_isolations(rows, law)}" for law in laws)})
     feasible = [r for r in rows if r.get("feasible") == "true"]
     return render_lines("campaign_locks.md", {"feasible_rates": "\n".join(_rate_rows(feasible, laws, errors=False)),
                                               "monitor_rows": "\n".join(_monitor_rows(rows, laws))})
+
+
+def _false_isolations(rows: list[Mapping[str, str]], law: str) -> int:
+    """How many times ftc_active's monitor isolated an actuator that was not locked, over ``law``'s cases."""
+    return sum(int(float(r.get("false_isolations") or 0)) for r in rows if r["law"] == law)
 
 
 def _monitor_rows(rows: list[Mapping[str, str]], laws: list[str]) -> list[str]:
@@ -50,7 +53,7 @@ def _monitor_rows(rows: list[Mapping[str, str]], laws: list[str]) -> list[str]:
     lines = []
     for law in laws:
         lr = [r for r in rows if r["law"] == law]
-        false = sum(int(float(r.get("false_isolations") or 0)) for r in lr)
+        false = _false_isolations(rows, law)
         for actuator in ("fin", "cavitator"):
             locks = [r for r in lr if r.get(f"lock.{actuator}.onset")]
             if not locks:

@@ -183,7 +183,6 @@ def _actuator_limits(raw: dict, source: str, overriding: bool) -> None:
     if not isinstance(table, dict):
         raise ScenarioError(source, ACTUATOR_LIMITS_SECTION, table, "expected a table")
     faults_section = LOOP.by_name[FAULTS].section
-    block = raw.setdefault(faults_section, {})
     specs = LOOP.by_name[FAULTS].block.table()
     for actuator, limits in table.items():
         where = f"{ACTUATOR_LIMITS_SECTION}.{actuator}"
@@ -198,17 +197,13 @@ def _actuator_limits(raw: dict, source: str, overriding: bool) -> None:
                 value = specs[name].check(value)
             except ParameterError as e:
                 raise ScenarioError(source, f"{where}.{key}", value, e.reason) from None
-            node, path = block, faults_section
             *parents, leaf = name.split(".")
-            for p in parents:
-                if not isinstance(node, dict):
-                    raise ScenarioError(source, path, node, "expected a table")
-                node, path = node.setdefault(p, {}), f"{path}.{p}"
-            if not isinstance(node, dict):
-                raise ScenarioError(source, path, node, "expected a table")
+            held = f"{faults_section}.{name}"
+            node = _table_at(raw, [faults_section, *parents], lambda p, at=f"{where}.{key}", v=value, held=held:
+                             ScenarioError(source, at, v, f"{p} in {held} is not a table"))
             if leaf in node and not overriding:
                 raise ScenarioError(source, f"{where}.{key}", value,
-                                    f"also given as {faults_section}.{name}; give it once")
+                                    f"also given as {held}; give it once")
             node[leaf] = value
 
 
@@ -258,13 +253,19 @@ def _set_override(raw: dict, assignment: str, source: str) -> None:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         value = text
-    parts = key.split(".")
+    *parents, leaf = key.split(".")
+    _table_at(raw, parents, lambda p: ScenarioError(source, "--set", assignment, f"{p} is not a table"))[leaf] = value
+
+
+def _table_at(raw: dict, parts: list[str], not_a_table) -> dict:
+    """The table at the dotted path ``parts`` of the raw TOML dict, made where missing; ``not_a_table(part)``
+    is the error to raise where a part holds a value instead."""
     node = raw
-    for p in parts[:-1]:
+    for p in parts:
         node = node.setdefault(p, {})
         if not isinstance(node, dict):
-            raise ScenarioError(source, "--set", assignment, f"{p} is not a table")
-    node[parts[-1]] = value
+            raise not_a_table(p)
+    return node
 
 
 def read_toml(path: Path, source: str, error: type[ScenarioError]) -> tuple[str, dict]:
