@@ -268,20 +268,20 @@ def other_scenario_rows(name: str = "mismatch_stuck_fin") -> list[str]:
 def trim_lines(out: Path) -> list[str]:
     """The feasibility map of level flight with a locked actuator on limits_step_faults (python -m
     supercav_cosim.trim): its ranges, a table every 5 deg, the figure."""
-    from .trim import feasibility_map, feasible_ranges, plot_map, table_rows
+    from .trim import TABLE_HEAD, feasibility_map, feasible_ranges, plot_map, table_rows
     s = load_scenario(LIMITS_SCENARIO)
     fmap = feasibility_map(s, 1.0)
     plot_map(fmap, s, out / "beyond" / "trim_feasibility.png")
     ranges = {locked: ", ".join(f"{math.degrees(a):g} to {math.degrees(b):g} deg" for a, b in feasible_ranges(pts))
               or "none" for locked, pts in fmap.items()}
     return [
-        f"With the fin locked, level flight can be held for lock angles {ranges['fin']}; with the cavitator "
+        f"With the fin locked, a level trim exists for lock angles {ranges['fin']}; with the cavitator "
         f"locked, for {ranges['cavitator']} (1 deg steps over each actuator's range, the other within its "
-        "limit). The table every 5 deg:",
+        "limit; whether the flight a lock finds can reach it, and the other actuator's own faults, are the "
+        "campaigns' feasibility below). The table every 5 deg:",
         "",
-        "| locked | angle [deg] | feasible | theta [deg] | free deflection [deg] | tail on the wall | why not |",
-        "|---|---|---|---|---|---|---|",
-        *table_rows(fmap, 5.0),
+        *TABLE_HEAD,
+        *table_rows(fmap, s, 5.0),
         "",
         "![trim feasibility](beyond/trim_feasibility.png)",
     ]

@@ -67,9 +67,10 @@ def _flatten(law_metrics: Mapping[str, Any]) -> dict[str, Any]:
         for s in SIGNALS:
             row[f"max_abs_error[{w['window'][0]:g},{w['window'][1]:g}].{s}"] = w.get(s)
     locks = law_metrics.get("locks") or {}
-    if "false_isolations" in locks:  # lock.fin.isolation_time ...; feasible: a level trim at every lock
+    if "false_isolations" in locks:  # lock.fin.isolation_time ...; feasible: level flight holdable through every lock
         row["false_isolations"] = locks["false_isolations"]
         row["feasible"] = all(v["feasible"] for k, v in locks.items() if k != "false_isolations")
+        row["trim_exists"] = all(v["trim_exists"] for k, v in locks.items() if k != "false_isolations")
         for actuator, lock in locks.items():
             if actuator != "false_isolations":
                 for key, v in lock.items():

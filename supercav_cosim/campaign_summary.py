@@ -29,16 +29,19 @@ def law_counts(rows: list[Mapping[str, str]], law: str) -> tuple[int, int, int, 
 
 
 def lock_lines(rows: list[Mapping[str, str]], laws: list[str]) -> list[str]:
-    """The summary's lines on locked actuators: success over the cases whose locks all have a level trim (the
-    feasible ones, model/trim.py), and the monitor's detection, isolation and release times and false
-    isolations; nothing when no case has the columns."""
+    """The summary's lines on locked actuators: success over the cases whose locks can all be held in level flight
+    (the feasible ones, metrics.py) and over those with a level trim at each lock (``trim_exists``), and the
+    monitor's detection, isolation and release times and false isolations; nothing when no case has the
+    columns."""
     if not any(r.get("feasible") for r in rows):
         return []
     if not any(r.get(f"lock.{a}.onset") for r in rows for a in ("fin", "cavitator")):
         return render_lines("campaign_no_locks.md",
                             {"false_isolations": ", ".join(f"{law} {_false_isolations(rows, law)}" for law in laws)})
     feasible = [r for r in rows if r.get("feasible") == "true"]
+    with_trim = [r for r in rows if r.get("trim_exists") == "true"]
     return render_lines("campaign_locks.md", {"feasible_rates": "\n".join(_rate_rows(feasible, laws, errors=False)),
+                                              "trim_rates": "\n".join(_rate_rows(with_trim, laws, errors=False)),
                                               "monitor_rows": "\n".join(_monitor_rows(rows, laws))})
 
 

@@ -107,13 +107,41 @@ def _first_at_or_after(t: np.ndarray, flags: np.ndarray, t0: float) -> float | N
     return float(t[k[0]]) if len(k) else None
 
 
+#: the feasibility of a lock is checked at its onset and this often while it lasts, s
+FEASIBILITY_EVERY = 0.5
+
+
+def _holdable_through(traj: Trajectory, scenario: Scenario, locked: str, u_max_free: float, rows: np.ndarray) -> bool:
+    """Whether :func:`~.trim.lock_is_feasible` holds at the first of ``rows`` (the lock's onset) and every
+    :data:`FEASIBILITY_EVERY` s after it: for the locked deflection reaching the vehicle there, the free
+    actuator's deliverable range Gamma_g [-u_max, u_max] + Gamma_d there, and the flight at the onset."""
+    from .trim import lock_is_feasible
+
+    t = traj.time[rows]
+    picks = sorted({int(rows[0])} | {int(rows[min(int(np.searchsorted(t, s - 1e-9)), len(rows) - 1)])
+                                     for s in np.arange(t[0], t[-1] + 1e-9, FEASIBILITY_EVERY)})
+    letter, free = ("f", "c") if locked == "fin" else ("c", "f")
+    delivered, g, d = (traj[f"faults.delta_{letter}"], traj[f"faults.g_{free}"], traj[f"faults.d_{free}"])
+    start = tuple(float(traj[f"plant.{s}"][rows[0]]) for s in ("theta", "w", "q"))
+    for k in picks:
+        reach = abs(g[k]) * u_max_free if g[k] != 0.0 else 0.0
+        if not lock_is_feasible(scenario, locked, float(delivered[k]), (d[k] - reach, d[k] + reach), start):
+            return False
+    return True
+
+
 def _locks(traj: Trajectory, scenario: Scenario, law: str) -> dict:
     """Each locked actuator's lock (onset, end, angle, the deflections reaching the vehicle while locked, whether
-    a level trim exists at each of them) and what ftc_active's monitor made of it (detection, isolation and
-    release times after the onset), and the isolations of an actuator while it was not locked (false
-    isolations).  The deflection reaching the vehicle moves while locked when Gamma_g or Gamma_d of (18) do, so the
-    lock is feasible when trims exist at its smallest and largest deflection and at the onset's (the feasible
-    deflections of each actuator form one interval on the map of docs/BEYOND.md)."""
+    level flight can be held) and what ftc_active's monitor made of it (detection, isolation and release times
+    after the onset), and the isolations of an actuator while it was not locked (false isolations).
+
+    The deflections reaching the vehicle move while locked when Gamma_g or Gamma_d of (18) do, the locked one's and
+    the free one's alike.  ``feasible``: at the onset and every :data:`FEASIBILITY_EVERY` seconds of the lock, a
+    level trim exists at the locked deflection reaching the vehicle, with the free deflection within what the free
+    actuator delivers then (Gamma_g u_max + Gamma_d, its command within u_max) and, with the fin locked, its
+    diverging pitch modes recoverable from the flight at the onset (:func:`~.trim.recoverable`).
+    ``trim_exists``: the first reading, a trim at the locked actuator's smallest, largest and onset deflection
+    with the free one within u_max."""
     from .trim import lock_is_feasible
 
     t = traj.time
@@ -134,13 +162,17 @@ def _locks(traj: Trajectory, scenario: Scenario, law: str) -> dict:
         delivered = traj[f"faults.delta_{letter}"]
         reaching = delivered[in_window] if in_window.any() else delivered[k:k + 1]
         at_onset, low, high = float(reaching[0]), float(np.min(reaching)), float(np.max(reaching))
+        other = faults.cavitator if actuator == "fin" else faults.fin
+        feasible = _holdable_through(traj, scenario, actuator, other.u_max, np.nonzero(in_window)[0] if
+                                     in_window.any() else np.array([k]))
         detected = _first_at_or_after(t, (traj[f"controller.{actuator}_residual"] > threshold) & in_window, w.onset)
         isolated = _first_at_or_after(t, locked & in_window, w.onset)
         released = (_first_at_or_after(t, ~locked, w.end) if w.end < scenario.stop and isolated is not None
                     else None)
         out[actuator] = {"onset": w.onset, "end": w.end if w.end < math.inf else None, "angle": angle,
                          "deflection": at_onset, "deflection_min": low, "deflection_max": high,
-                         "feasible": all(lock_is_feasible(scenario, actuator, d) for d in {at_onset, low, high}),
+                         "feasible": feasible,
+                         "trim_exists": all(lock_is_feasible(scenario, actuator, d) for d in {at_onset, low, high}),
                          "detection_time": None if detected is None else detected - w.onset,
                          "isolation_time": None if isolated is None else isolated - w.onset,
                          "release_time": None if released is None else released - w.end}

@@ -5,7 +5,10 @@
 For each actuator locked at each angle of its range (its magnitude limit in the scenario's actuator block, or
 +-25 deg without one), the level-flight trim of :func:`~.model.trim.level_trim` with the other actuator within
 its limit, for the scenario's plant (Table 1, planing model, envelope).  Prints a table; ``--plot`` draws the
-map.  A lock case is feasible when such a trim exists at its angle (:func:`lock_is_feasible`).
+map.  A lock case is feasible when level flight can be held through it (:func:`lock_is_feasible`): a trim within
+the envelope at the locked deflection, the free actuator within what it can deliver and, with the fin locked (the
+cavitator makes no moment, Eq 8, so nothing else acts on the pitch), the trim's diverging modes within the
+cavitator's reach from the flight the lock finds (:func:`recoverable`).
 """
 from __future__ import annotations
 
@@ -14,7 +17,7 @@ import math
 import sys
 from pathlib import Path
 
-from .model.trim import LOCKABLE, Trim, level_trim
+from .model.trim import LOCKABLE, Trim, level_trim, level_trims, linearised
 from .scenario import ScenarioError, load_scenario
 
 DEFAULT_SCENARIO = "limits_step_faults"
@@ -35,10 +38,47 @@ def lock_trim(scenario, locked: str, angle: float) -> Trim | None:
     return level_trim(locked, angle, plant.vehicle, plant.planing_model, _limits(scenario)[other], plant.envelope)
 
 
-def lock_is_feasible(scenario, locked: str, angle: float) -> bool:
-    """Whether level flight can be held with ``locked`` held at ``angle`` (rad): a feasible trim exists."""
-    trim = lock_trim(scenario, locked, angle)
-    return trim is not None and trim.feasible
+def lock_is_feasible(scenario, locked: str, angle: float, free_range: tuple[float, float] | None = None,
+                     start: tuple[float, float, float] | None = None) -> bool:
+    """Whether level flight can be held with ``locked`` held at ``angle`` (rad): a feasible trim exists (within the
+    envelope) whose free deflection lies in ``free_range`` (rad: the deflections the free actuator can make reach
+    the vehicle; default, its magnitude limit) and, with the fin locked and ``start`` given (theta, w, q of the
+    flight when the lock begins), whose diverging pitch modes can be brought back from there
+    (:func:`recoverable`)."""
+    plant = scenario.config("plant")
+    other = "cavitator" if locked == "fin" else "fin"
+    u_max = _limits(scenario)[other]
+    lo, hi = (-u_max, u_max) if free_range is None else free_range
+    for t in level_trims(locked, angle, plant.vehicle, plant.planing_model, math.inf, plant.envelope):
+        free = t.delta_c if locked == "fin" else t.delta_f
+        if t.feasible and lo <= free <= hi and (start is None or locked != "fin" or
+                                                recoverable(scenario, t, start, (lo, hi))):
+            return True
+    return False
+
+
+def recoverable(scenario, trim: Trim, start: tuple[float, float, float], free_range: tuple[float, float]) -> bool:
+    """With the fin locked, whether each diverging mode of the trim can be brought back from the flight ``start``
+    (theta, w, q) with the cavitator in ``free_range``: nothing but the cavitator's force acts on the pitch then
+    (it makes no moment, Eq 8), and a real mode xi' = lambda xi + beta du (xi = the left eigenvector times the
+    state's distance from the trim, lambda > 0) returns to 0 only if lambda |xi_0| < |beta| du_max, du_max the
+    cavitator's room from its trim deflection the way that reduces xi (:func:`~.model.trim.linearised`, the
+    scenario's plant; the rate limit only makes it harder).  On the upper wall with the fin at 8-22 deg the pitch
+    diverges at 31-50 /s, and from level flight lambda |xi_0| is 1.5-2.8 times |beta| du_max with the cavitator's
+    whole 15 deg (docs/MODEL.md)."""
+    import numpy as np
+    plant = scenario.config("plant")
+    a4, b4 = linearised(1, trim.delta_f, trim.theta, trim.w, trim.delta_c, plant.vehicle, plant.planing_model)
+    lam, right = np.linalg.eig(np.array(a4))
+    left = np.linalg.inv(right)
+    dx = np.array([0.0, start[0] - trim.theta, start[1] - trim.w, start[2]])
+    lo, hi = free_range
+    for k in np.nonzero((lam.real > 1e-6) & (np.abs(lam.imag) < 1e-9))[0]:
+        xi, beta = float((left[k] @ dx).real), float((left[k] @ np.array(b4)).real)
+        room = hi - trim.delta_c if xi * beta < 0.0 else trim.delta_c - lo
+        if lam[k].real * abs(xi) >= abs(beta) * max(room, 0.0):
+            return False
+    return True
 
 
 def feasibility_map(scenario, step_deg: float = 1.0) -> dict[str, list[tuple[float, Trim | None]]]:
@@ -68,8 +108,24 @@ def feasible_ranges(points: list[tuple[float, Trim | None]]) -> list[tuple[float
     return runs
 
 
-def table_rows(fmap: dict[str, list[tuple[float, Trim | None]]], every_deg: float = 5.0) -> list[str]:
-    """Markdown rows: locked actuator, angle, feasible, theta, the free deflection, on the wall, why not."""
+#: the head of :func:`table_rows`' table
+TABLE_HEAD = ["| locked | angle [deg] | feasible | theta [deg] | free deflection [deg] | tail on the wall | "
+              "growth rate, both deflections fixed [1/s] | why not |", "|---|---|---|---|---|---|---|---|"]
+
+
+def growth_rate(scenario, trim: Trim, locked: str) -> float:
+    """The largest real part of the eigenvalues of the linearisation at ``trim`` with both deflections fixed
+    (:func:`~.model.trim.linearised`, the scenario's plant), 1/s: > 0, the trim diverges unless a law holds it."""
+    import numpy as np
+    plant = scenario.config("plant")
+    free, angle, u = (1, trim.delta_f, trim.delta_c) if locked == "fin" else (0, trim.delta_c, trim.delta_f)
+    a4, _ = linearised(free, angle, trim.theta, trim.w, u, plant.vehicle, plant.planing_model)
+    return float(max(np.linalg.eigvals(np.array(a4)).real))
+
+
+def table_rows(fmap: dict[str, list[tuple[float, Trim | None]]], scenario, every_deg: float = 5.0) -> list[str]:
+    """Markdown rows: locked actuator, angle, feasible, theta, the free deflection, on the wall, the growth rate
+    (:func:`growth_rate`), why not."""
     rows = []
     for locked, points in fmap.items():
         other = "delta_c" if locked == "fin" else "delta_f"
@@ -78,11 +134,12 @@ def table_rows(fmap: dict[str, list[tuple[float, Trim | None]]], every_deg: floa
             if abs(deg / every_deg - round(deg / every_deg)) > 1e-9:
                 continue
             if t is None:
-                rows.append(f"| {locked} | {deg:g} | no | | | | no level trim with \\|theta\\| <= 10 deg |")
+                rows.append(f"| {locked} | {deg:g} | no | | | | | no level trim with \\|theta\\| <= 10 deg |")
             else:
                 free = t.delta_c if locked == "fin" else t.delta_f
                 rows.append(f"| {locked} | {deg:g} | {'yes' if t.feasible else 'no'} | {math.degrees(t.theta):.2f} | "
-                            f"{other} = {math.degrees(free):.2f} | {'yes' if t.on_wall else 'no'} | {t.reason} |")
+                            f"{other} = {math.degrees(free):.2f} | {'yes' if t.on_wall else 'no'} | "
+                            f"{growth_rate(scenario, t, locked):.2f} | {t.reason} |")
     return rows
 
 
@@ -134,12 +191,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.tr
         print(f"error: {e}", file=sys.stderr)
         return 2
     fmap = feasibility_map(scenario, args.step)
-    print("| locked | angle [deg] | feasible | theta [deg] | free deflection [deg] | tail on the wall | why not |")
-    print("|---|---|---|---|---|---|---|")
-    print("\n".join(table_rows(fmap, args.step)))
+    print("\n".join(TABLE_HEAD))
+    print("\n".join(table_rows(fmap, scenario, args.step)))
     for locked, points in fmap.items():
         ranges = ", ".join(f"{math.degrees(a):g} to {math.degrees(b):g}" for a, b in feasible_ranges(points))
-        print(f"{locked} locked: level flight can be held for lock angles {ranges or 'none'} deg")
+        print(f"{locked} locked: a level trim exists for lock angles {ranges or 'none'} deg")
     if args.plot:
         print(f"map: {plot_map(fmap, scenario, args.plot)}")
     return 0

@@ -94,16 +94,16 @@ def test_the_reconfigured_law_serves_depth_and_a_locked_cavitator_rides_the_wall
 def test_with_the_fin_locked_the_law_takes_the_trim_whose_pitch_is_stable():
     """Fin locked at 15 deg: two trims on the walls within the cavitator's 15 deg (model/trim.py).  The upper
     one needs the smaller cavitator but its pitch diverges (numpy's eigenvalues of the linearisation, an
-    independent path from the law's Routh-Hurwitz test); the law takes the lower, stable one."""
-    from supercav_cosim.model.active import _linearised
-    from supercav_cosim.model.trim import level_trims
+    independent path from the trims' Routh-Hurwitz test); the law takes the lower, stable one."""
+    from supercav_cosim.model.trim import level_trims, linearised
     model = NominalModel()
     p, planing, angle, limit = model.vehicle, model.planing_model, math.radians(15.0), math.radians(15.0)
-    trims = [t for t in level_trims("fin", angle, p, planing, limit) if t.feasible]
+    trims = level_trims("fin", angle, p, planing, limit)
     assert len(trims) == 2 and trims[0].theta > 0 > trims[1].theta
-    growth = [max(np.linalg.eigvals(np.array(_linearised(1, angle, t.theta, t.w, t.delta_c, p, planing)[0])).real)
+    growth = [max(np.linalg.eigvals(np.array(linearised(1, angle, t.theta, t.w, t.delta_c, p, planing)[0])).real)
               for t in trims]
     assert growth[0] > 40.0 and growth[1] < 1e-6   # per second: upper wall unstable; lower wall stable
+    assert [t.pitch_stable for t in trims] == [False, True] and all(t.feasible for t in trims)
     rc = reconfiguration("fin", angle, model, limit, ActiveConfig())
     assert rc.theta == trims[1].theta and rc.u_trim == pytest.approx(trims[1].delta_c) and rc.feasible
 

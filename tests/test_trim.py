@@ -78,9 +78,77 @@ def test_the_command_line(tmp_path):
     r = subprocess.run([sys.executable, "-m", "supercav_cosim.trim", "--step", "5", "--plot", str(tmp_path / "m.png")],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
-    assert "fin locked: level flight can be held for lock angles 5 to" in r.stdout
+    assert "fin locked: a level trim exists for lock angles 5 to" in r.stdout
     assert (tmp_path / "m.png").stat().st_size > 10_000
     for args in (["--step", "0"], ["no_such_scenario"]):
         r = subprocess.run([sys.executable, "-m", "supercav_cosim.trim", *args], capture_output=True, text=True,
                            cwd=ROOT)
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and r.stdout == ""
+
+
+def _pitch_peak_driven_nose_up(fin_deg: float, seconds: float = 2.0) -> float:
+    """The nonlinear model (Eqs 1-16, RK4) from level flight at the free trim's cavitator (-1.84 deg), the fin
+    fixed at ``fin_deg`` and the cavitator driven at 200 deg/s to -15 deg (the way that pitches the vehicle
+    towards the upper wall) and held there: the largest pitch reached, deg."""
+    from supercav_cosim.model.plant import rk4_step
+    x, u, h, limit = (0.0, 0.0, 0.0, 0.0), math.radians(-1.84), 1e-3, math.radians(15.0)
+    peak = -math.inf
+    for _ in range(int(seconds / h)):
+        u = max(-limit, u - math.radians(200.0) * h)
+        x = rk4_step(x, math.radians(fin_deg), u, h, 10, P)
+        peak = max(peak, math.degrees(x[1]))
+    return peak
+
+
+def test_a_diverging_trim_the_cavitator_cannot_reach_from_level_flight_is_not_feasible():
+    """The fin locked at 20 deg: the lower wall's trim needs 15.8 deg of cavitator, beyond its 15; the upper
+    wall's (theta 3.86 deg, cavitator -4.38 deg) balances within it, but its pitch diverges at about 49 /s with
+    the fin fixed, and from level flight lambda |xi_0| exceeds |beta| du_max (trim.py ``recoverable``).  So a
+    trim exists (the first reading) and level flight cannot be held from where the lock finds the vehicle.
+    The nonlinear model, an independent path from the linearisation, agrees: the cavitator driven the whole way
+    towards the upper wall leaves the pitch below 3.86 deg, where at 6 deg of fin the same drive carries the
+    pitch past the upper trim's (1.78 deg), which ``recoverable`` accepts."""
+    from supercav_cosim.trim import recoverable
+    s = load_scenario("limits_step_faults")
+    fin, level = math.radians(20.0), (0.0, 0.0, 0.0)
+    upper = [t for t in level_trims("fin", fin) if t.theta > 0.0]
+    assert len(upper) == 1 and math.degrees(upper[0].theta) == pytest.approx(3.86, abs=0.01)
+    assert lock_is_feasible(s, "fin", fin) and not lock_is_feasible(s, "fin", fin, start=level)
+    limits = (-math.radians(15.0), math.radians(15.0))
+    assert not recoverable(s, upper[0], level, limits)
+    assert _pitch_peak_driven_nose_up(20.0) < 3.86
+    upper6 = [t for t in level_trims("fin", math.radians(6.0)) if t.theta > 0.0 and t.on_wall][0]
+    assert recoverable(s, upper6, level, limits) and _pitch_peak_driven_nose_up(6.0) > math.degrees(upper6.theta)
+
+
+def test_the_free_actuator_s_loss_of_effectiveness_narrows_what_it_can_hold():
+    """The fin locked at 20 deg delivers 14.4 deg at Gamma_g = 0.72 (41); the stable trim then needs 12.4 deg of
+    cavitator, within its 15 deg command but not within the 0.72 x 15 = 10.8 deg that command delivers (and the
+    upper wall's diverging trim cannot be reached from level flight, above)."""
+    s = load_scenario("limits_step_faults")
+    delivered, reach = math.radians(20.0) * 0.72, math.radians(15.0) * 0.72
+    lower = [t for t in level_trims("fin", delivered) if t.theta < 0.0]
+    assert len(lower) == 1 and math.degrees(lower[0].delta_c) == pytest.approx(12.4, abs=0.05)
+    assert lock_is_feasible(s, "fin", delivered, start=(0.0, 0.0, 0.0))
+    assert not lock_is_feasible(s, "fin", delivered, (-reach, reach), start=(0.0, 0.0, 0.0))
+
+
+@pytest.mark.parametrize("fin_deg,feasible", [(10.0, True), (20.0, False)])
+def test_a_run_s_lock_is_feasible_when_level_flight_can_be_held_through_it(fin_deg, feasible):
+    """metrics.py on a run of limits_step_faults (faults (41), (42) on both actuators from 5 s) with the fin locked
+    from 6 s to the end: at 20 deg a trim exists at every deflection reaching the vehicle with the cavitator
+    within its 15 deg (``trim_exists``), yet not within what the cavitator delivers under its own Gamma_g,
+    0.7-0.9 (the test above), nor reachable on the upper wall: not feasible; at 10 deg (7.2-8.3 deg reaching the
+    vehicle over 6-8 s) both readings hold."""
+    from supercav_cosim.loop import simulate_monolithic
+    from supercav_cosim.metrics import law_metrics
+    s = load_scenario("limits_step_faults", ["simulation.stop=8.0", "faults.fin.stuck.enabled=true",
+                                             "faults.fin.stuck.hold=false",
+                                             f"faults.fin.stuck.angle={math.radians(fin_deg)}",
+                                             "faults.fin.stuck.onset=6.0"])
+    lock = law_metrics(simulate_monolithic(s, "ftc_active"), s, "ftc_active")["locks"]["fin"]
+    assert lock["trim_exists"] and lock["feasible"] == feasible
+    # the largest deflection reaching the vehicle, at 8 s: Gamma_g = 0.8 + 0.1 cos(0.2 pi 8) (41), plus Gamma_d
+    # = 0.01-0.02 deg (42)
+    g_end = 0.8 + 0.1 * math.cos(0.2 * math.pi * 8.0)
+    assert lock["deflection_max"] == pytest.approx(math.radians(fin_deg) * g_end, abs=math.radians(0.03))

@@ -44,8 +44,7 @@ from typing import Any, Mapping, NamedTuple
 from .linalg import lqr_gain
 from .nominal import NominalModel
 from .parameters import ACTIVE_SPECS, default_field
-from .plant import dive_plane_derivatives
-from .trim import LOCKABLE, level_fin, level_trim, level_trims
+from .trim import LOCKABLE, level_fin, level_trim, level_trims, linearised
 
 
 @dataclass(frozen=True)
@@ -133,30 +132,6 @@ class Reconfiguration(NamedTuple):
     walls: tuple["Reconfiguration", ...] = ()
 
 
-def _jacobian(f, x: list[float], step: float) -> list[list[float]]:
-    """Columns d f / d x_j by central differences."""
-    cols = []
-    for j in range(len(x)):
-        hi, lo = list(x), list(x)
-        hi[j] += step
-        lo[j] -= step
-        fh, fl = f(hi), f(lo)
-        cols.append([(a - b) / (2.0 * step) for a, b in zip(fh, fl)])
-    return [list(r) for r in zip(*cols)]
-
-
-def _linearised(free: int, angle: float, theta: float, w: float, u: float, p, planing: str):
-    """(A, b) of the full model (1)-(15) with the nominal parameters at (z, theta, w, 0) and the free deflection u,
-    the locked one at ``angle``: central differences."""
-    def rates(x, v):
-        df, dc = (v, angle) if free == 0 else (angle, v)
-        return dive_plane_derivatives(tuple(x), df, dc, p, planing)
-
-    x0 = [0.0, theta, w, 0.0]
-    return (_jacobian(lambda x: rates(x, u), x0, 1e-7),
-            [r[0] for r in _jacobian(lambda v: rates(x0, v[0]), [u], 1e-7)])
-
-
 def _depth_gain(a4, b4, cfg: ActiveConfig) -> tuple[float, ...]:
     """The LQR gain over (z - z_d, theta - theta*, w - w*, q, sigma_z) of (A, b) with sigma' = z - z_d."""
     a = [row + [0.0] for row in a4] + [[1.0, 0.0, 0.0, 0.0, 0.0]]
@@ -168,25 +143,16 @@ def _depth_gain(a4, b4, cfg: ActiveConfig) -> tuple[float, ...]:
     return tuple(lqr_gain(a, b, q, [[cfg.weight_input]])[0])
 
 
-def _pitch_is_stable(a4) -> bool:
-    """The linearisation's (theta, w, q) part is Hurwitz (depth, an integrator, left out): its characteristic
-    polynomial s^3 + c1 s^2 + c2 s + c3 has c1, c3 > 0 and c1 c2 > c3 (Routh-Hurwitz)."""
-    m = [row[1:] for row in a4[1:]]
-    c1 = -(m[0][0] + m[1][1] + m[2][2])
-    c2 = (m[0][0] * m[1][1] - m[0][1] * m[1][0] + m[0][0] * m[2][2] - m[0][2] * m[2][0]
-          + m[1][1] * m[2][2] - m[1][2] * m[2][1])
-    c3 = -(m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-           + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
-    return c1 > 0.0 and c3 > 0.0 and c1 * c2 > c3
-
-
-def _holdable_trim(angle: float, p, planing: str, u_max_free: float):
+def _fin_locked_trim(angle: float, p, planing: str, u_max_free: float):
     """With the fin locked, the first feasible trim (:func:`~.trim.level_trims`' order) whose pitch dynamics are
     stable: the pitch cannot be controlled, so a trim whose pitch mode diverges (on the upper wall, about
-    45 /s with the fin at 10-22 deg) cannot be held; None when no feasible trim is."""
-    stable = [t for t in level_trims("fin", angle, p, planing, u_max_free)
-              if _pitch_is_stable(_linearised(1, angle, t.theta, t.w, t.delta_c, p, planing)[0])]
-    return next((t for t in stable if t.feasible), stable[0] if stable else None)
+    45 /s with the fin at 10-22 deg) cannot be held; else the first stable one (the law clips the cavitator to
+    its limit); else :func:`~.trim.level_trim`'s."""
+    trims = level_trims("fin", angle, p, planing, u_max_free)
+    stable = [t for t in trims if t.pitch_stable]
+    if stable:
+        return next((t for t in stable if t.feasible), stable[0])
+    return next((t for t in trims if t.feasible), trims[0] if trims else None)
 
 
 #: the walls' designs are linearised this far into the wall beyond the band |theta| <= (R_c - R)/L, rad
@@ -201,9 +167,8 @@ def reconfiguration(locked: str, angle: float, model: NominalModel, u_max_free: 
         raise ValueError(f"locked must be one of {LOCKABLE}, not {locked!r}")
     p, planing = model.vehicle, model.planing_model
     free = 0 if locked == "cavitator" else 1
-    trim = level_trim(locked, angle, p, planing, u_max_free)
-    if locked == "fin":
-        trim = _holdable_trim(angle, p, planing, u_max_free) or trim
+    trim = (_fin_locked_trim(angle, p, planing, u_max_free) if locked == "fin"
+            else level_trim(locked, angle, p, planing, u_max_free))
     if trim is None:
         theta, w, u_trim, feasible, reason = 0.0, 0.0, 0.0, False, "no level trim with |theta| <= 10 deg"
     else:
@@ -221,11 +186,11 @@ def reconfiguration(locked: str, angle: float, model: NominalModel, u_max_free: 
                 th = side * (band + WALL_MARGIN)
                 wv = p.V * math.tan(th)
                 uf = max(-u_max_free, min(u_max_free, level_fin(th, angle, p, planing)))
-            a4, b4 = _linearised(free, angle, th, wv, uf, p, planing)
+            a4, b4 = linearised(free, angle, th, wv, uf, p, planing)
             walls.append(Reconfiguration(locked, angle, free, "depth", th, wv, uf, _depth_gain(a4, b4, cfg),
                                          feasible, reason))
         return Reconfiguration(locked, angle, free, "walls", theta, w, u_trim, (), feasible, reason, tuple(walls))
-    a4, b4 = _linearised(free, angle, theta, w, u_trim, p, planing)
+    a4, b4 = linearised(free, angle, theta, w, u_trim, p, planing)
     return Reconfiguration(locked, angle, free, "depth", theta, w, u_trim, _depth_gain(a4, b4, cfg), feasible, reason)
 
 

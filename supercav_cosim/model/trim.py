@@ -19,7 +19,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .plant import Envelope, cavitator_force, check_envelope, fin_force, gravity_force, planing_force, planing_immersion
+from .plant import (
+    Envelope,
+    cavitator_force,
+    check_envelope,
+    dive_plane_derivatives,
+    fin_force,
+    gravity_force,
+    planing_force,
+    planing_immersion,
+)
 from .specs import EnvelopeError
 from .vehicle import VehicleParams
 
@@ -32,7 +41,8 @@ class Trim:
     """A level-flight trim: pitch theta and body-z velocity w = V tan(theta), rad and m/s; both deflections,
     rad; ``on_wall`` when the tail planes on the cavity wall (Eq 13: the planing force (9) takes part in the
     balance); ``feasible`` when the free actuator is within its limit and the state within the model's
-    envelope, else ``reason`` says why not."""
+    envelope, else ``reason`` says why not; ``pitch_stable``, with the fin locked, whether the linearisation's
+    (theta, w, q) part is stable with both deflections fixed (None with the cavitator locked)."""
 
     theta: float
     w: float
@@ -41,6 +51,43 @@ class Trim:
     on_wall: bool
     feasible: bool
     reason: str = ""
+    pitch_stable: bool | None = None
+
+
+def _jacobian(f, x: list[float], step: float) -> list[list[float]]:
+    """Columns d f / d x_j by central differences."""
+    cols = []
+    for j in range(len(x)):
+        hi, lo = list(x), list(x)
+        hi[j] += step
+        lo[j] -= step
+        fh, fl = f(hi), f(lo)
+        cols.append([(a - b) / (2.0 * step) for a, b in zip(fh, fl)])
+    return [list(r) for r in zip(*cols)]
+
+
+def linearised(free: int, angle: float, theta: float, w: float, u: float, p: VehicleParams, planing: str):
+    """(A, b) of the full model (1)-(15) at (z, theta, w, 0) with the free deflection u (``free``: 0 the fin, 1 the
+    cavitator), the locked one at ``angle``: central differences."""
+    def rates(x, v):
+        df, dc = (v, angle) if free == 0 else (angle, v)
+        return dive_plane_derivatives(tuple(x), df, dc, p, planing)
+
+    x0 = [0.0, theta, w, 0.0]
+    return (_jacobian(lambda x: rates(x, u), x0, 1e-7),
+            [r[0] for r in _jacobian(lambda v: rates(x0, v[0]), [u], 1e-7)])
+
+
+def pitch_is_stable(a4) -> bool:
+    """The linearisation's (theta, w, q) part is Hurwitz (depth, an integrator, left out): its characteristic
+    polynomial s^3 + c1 s^2 + c2 s + c3 has c1, c3 > 0 and c1 c2 > c3 (Routh-Hurwitz)."""
+    m = [row[1:] for row in a4[1:]]
+    c1 = -(m[0][0] + m[1][1] + m[2][2])
+    c2 = (m[0][0] * m[1][1] - m[0][1] * m[1][0] + m[0][0] * m[2][2] - m[0][2] * m[2][0]
+          + m[1][1] * m[2][2] - m[1][2] * m[2][1])
+    c3 = -(m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+           + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+    return c1 > 0.0 and c3 > 0.0 and c1 * c2 > c3
 
 
 def level_forces(theta: float, delta_f: float, delta_c: float, p: VehicleParams,
@@ -97,8 +144,8 @@ def level_trims(locked: str, angle: float, p: VehicleParams = VehicleParams(), p
                 u_max: float = math.inf, envelope: Envelope = Envelope()) -> list[Trim]:
     """Every level-flight trim with actuator ``locked`` held at ``angle`` (rad), pitch within
     :data:`THETA_RANGE`: those with the tail inside the cavity first, each group by increasing free deflection;
-    each says whether it is feasible (the free actuator within
-    ``u_max``, the state within ``envelope``).  Parameters as :func:`level_trim`."""
+    each says whether it is feasible (the free actuator within ``u_max``, the state within ``envelope``).
+    Parameters as :func:`level_trim`."""
     if locked not in LOCKABLE:
         raise ValueError(f"locked must be one of {LOCKABLE}, not {locked!r}")
     scale = p.M * p.g
@@ -120,6 +167,7 @@ def level_trims(locked: str, angle: float, p: VehicleParams = VehicleParams(), p
     for theta, df, dc in trims:
         free = dc if locked == "fin" else df
         w = p.V * math.tan(theta)
+        stable = pitch_is_stable(linearised(1, angle, theta, w, dc, p, planing)[0]) if locked == "fin" else None
         reason = ""
         if abs(free) > u_max:
             other = "cavitator" if locked == "fin" else "fin"
@@ -129,7 +177,8 @@ def level_trims(locked: str, angle: float, p: VehicleParams = VehicleParams(), p
                 check_envelope((0.0, theta, w, 0.0), 0.0, p, envelope)
             except EnvelopeError as e:
                 reason = f"outside the envelope: {e.reason}"
-        out.append(Trim(theta, w, df, dc, planing != "off" and planing_immersion(theta, p) > 0.0, reason == "", reason))
+        out.append(Trim(theta, w, df, dc, planing != "off" and planing_immersion(theta, p) > 0.0, reason == "", reason,
+                        stable))
     return sorted(out, key=lambda t: (t.on_wall, abs(t.delta_c if locked == "fin" else t.delta_f)))
 
 
