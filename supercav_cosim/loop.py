@@ -14,7 +14,6 @@ Both return a :class:`~.cosim.trajectory.Trajectory` with the columns :data:`COL
 """
 from __future__ import annotations
 
-import re
 from operator import itemgetter
 from pathlib import Path
 
@@ -44,10 +43,6 @@ class Diverged(Exception):
     def __init__(self, trajectory: Trajectory, time: float, reason: str):
         super().__init__(f"diverged at t = {time:.6g} s: {reason}")
         self.trajectory, self.time, self.reason = trajectory, time, reason
-
-
-#: how the plant FMU reports it (model/specs.py EnvelopeError's message, logged by fmi/slave.py)
-_ENVELOPE_MESSAGE = re.compile(r"left the model's envelope at t = (\S+) s: (.*)")
 
 
 def loop_system(scenario: Scenario, law: str, fmu_dir: str | Path, loop: LoopDescription = LOOP) -> System:
@@ -127,10 +122,10 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
                           progress=progress, stats=stats, master=master, checkpoint_at=checkpoint_at,
                           on_checkpoint=on_checkpoint, resume=resume)
     except StepFailed as e:
-        for message in e.messages:
-            found = _ENVELOPE_MESSAGE.search(message)
-            if found and e.component == "plant":
-                raise Diverged(e.partial, float(found.group(1)), found.group(2)) from None
+        # the plant asks to terminate when the vehicle leaves the model's envelope (fmi/slave.py): fmi2DoStep
+        # returns fmi2Discard with fmi2Terminated (FMI 3.0: terminateSimulation), its time and its reason
+        if e.terminated_at is not None and e.component == "plant":
+            raise Diverged(e.partial, e.terminated_at, e.reason or "") from None
         raise
 
 

@@ -67,6 +67,25 @@ class Instance:
     def errors(self):
         return [m for s, c, m in self.log if s >= FMI2_ERROR]
 
+    # the calls a test of both versions makes, as :class:`Instance3` names them
+    def do_step(self, t, h):
+        self.fmu.doStep(t, h)
+
+    def get_state(self):
+        return self.fmu.getFMUstate()
+
+    def set_state(self, state):
+        self.fmu.setFMUstate(state)
+
+    def free_state(self, state):
+        self.fmu.freeFMUstate(state)
+
+    def serialize(self, state) -> bytes:
+        return bytes(self.fmu.serializeFMUstate(state))
+
+    def deserialize(self, data: bytes):
+        return self.fmu.deSerializeFMUstate(data)
+
     def free(self):
         self.fmu.freeInstance()
         if self.own_dir:
@@ -112,6 +131,27 @@ class Instance3:
         self.fmu.enterInitializationMode(startTime=0.0)
         self.set(**params)
         self.fmu.exitInitializationMode()
+
+    def get(self, *names):
+        return self.fmu.getFloat64([self.vr[n] for n in names])
+
+    def do_step(self, t, h):
+        self.fmu.doStep(t, h)
+
+    def get_state(self):
+        return self.fmu.getFMUState()
+
+    def set_state(self, state):
+        self.fmu.setFMUState(state)
+
+    def free_state(self, state):
+        self.fmu.freeFMUState(state)
+
+    def serialize(self, state) -> bytes:
+        return bytes(self.fmu.serializeFMUState(state))
+
+    def deserialize(self, data: bytes):
+        return self.fmu.deserializeFMUState(data)
 
     def get_status(self, name):
         """(status, value) of the Float64 ``name``."""

@@ -1,10 +1,11 @@
 """The FMI 3.0 co-simulation FMUs (``build --fmi 3``: fmi/native/fmi3_functions.c over the runtime of fmu_shim.c):
-complete (every FMI 3.0 function exported, nothing else of the standard), valid for FMPy, guarded by the FMI 3.0
-state machine, the same values as the FMI 2.0 FMUs, fault events with early return, FMU states with the
-serialized-state header, and the same loop through the project's master and through Ecos.
+complete (every FMI 3.0 function exported, nothing else of the standard), valid for FMPy, the same values as the
+FMI 2.0 FMUs, fault events with early return and event mode, FMU states with the serialized-state header, and the
+same loop through the project's master and through Ecos.
 
-The behaviours the two versions share (no Python on the machine, threads, memory per instantiation) are tested
-over both in test_runtime.py, test_threads.py and test_hardening.py."""
+The behaviours the two versions share are tested over both: the state machines in test_fmi_state_machine.py, no
+Python on the machine, threads and memory per instantiation in test_runtime.py, test_threads.py and
+test_hardening.py."""
 import ctypes
 import re
 import zipfile
@@ -158,47 +159,6 @@ def test_update_discrete_states_gives_the_next_fault_event(fmus3):
 
 
 # ---- the state machine, bad input, unsupported calls -----------------------------------------------------
-def _in_step(i):
-    i.initialize()
-
-
-def _terminated(i):
-    i.initialize()
-    assert i.raw("fmi3Terminate") == FMI3_OK
-
-
-def _vr_args(i, name="time"):
-    return (ctypes.c_uint * 1)(i.vr[name]), ctypes.c_size_t(1), (ctypes.c_double * 1)(), ctypes.c_size_t(1)
-
-
-ILLEGAL = [   # (how to get there, the call, the state named)
-    (lambda i: None, lambda i: i.step(0.0, 1e-3)[0], "Instantiated"),
-    (lambda i: None, lambda i: i.raw("fmi3GetFloat64", *_vr_args(i)), "Instantiated"),
-    (lambda i: None, lambda i: i.raw("fmi3ExitInitializationMode"), "Instantiated"),
-    (lambda i: None, lambda i: i.raw("fmi3Terminate"), "Instantiated"),
-    (lambda i: None, lambda i: i.raw("fmi3EnterStepMode"), "Instantiated"),
-    (lambda i: i.fmu.enterInitializationMode(), lambda i: i.step(0.0, 1e-3)[0], "Initialization Mode"),
-    (lambda i: i.fmu.enterInitializationMode(), lambda i: i.raw("fmi3Terminate"), "Initialization Mode"),
-    (_in_step, lambda i: i.raw("fmi3EnterInitializationMode", False, 0.0, 0.0, False, 0.0), "Step Mode"),
-    (_in_step, lambda i: i.raw("fmi3EnterStepMode"), "Step Mode"),
-    (_in_step, lambda i: i.raw("fmi3UpdateDiscreteStates", *[ctypes.byref(ctypes.c_bool()) for _ in range(5)],
-                               ctypes.byref(ctypes.c_double())), "Step Mode"),
-    (_terminated, lambda i: i.step(0.0, 1e-3)[0], "Terminated"),
-    (_terminated, lambda i: i.raw("fmi3Terminate"), "Terminated"),
-]
-
-
-@pytest.mark.parametrize("model", MODELS)
-@pytest.mark.parametrize("case", range(len(ILLEGAL)))
-def test_illegal_calls_are_errors_that_name_the_function_and_the_state(fmus3, model, case):
-    reach, call, state = ILLEGAL[case]
-    inst = Instance3(fmus3[model])
-    reach(inst)
-    assert call(inst) == FMI3_ERROR
-    assert any("not allowed in state " + state in m for m in inst.errors()), inst.log
-    inst.free()
-
-
 def test_event_mode_is_refused_to_an_instance_created_without_it(fmus3):
     inst = Instance3(fmus3["ActuatorFaultInjector"])
     inst.initialize()
@@ -237,39 +197,6 @@ def test_bad_values_are_refused_with_fmi3_names(fmus3):
     inst.free()
 
 
-UNSUPPORTED = {
-    "fmi3GetFloat32": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_float * 1)(), ctypes.c_size_t(1)),
-    "fmi3SetUInt64": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_uint64 * 1)(), ctypes.c_size_t(1)),
-    "fmi3GetString": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_char_p * 1)(), ctypes.c_size_t(1)),
-    "fmi3GetBinary": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_size_t * 1)(),
-                      (ctypes.POINTER(ctypes.c_ubyte) * 1)(), ctypes.c_size_t(1)),
-    "fmi3GetClock": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_bool * 1)()),
-    "fmi3GetIntervalDecimal": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_double * 1)(),
-                               (ctypes.c_int * 1)()),
-    "fmi3GetDirectionalDerivative": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_uint * 1)(0),
-                                     ctypes.c_size_t(1), (ctypes.c_double * 1)(), ctypes.c_size_t(1),
-                                     (ctypes.c_double * 1)(), ctypes.c_size_t(1)),
-    "fmi3EnterConfigurationMode": (),
-    "fmi3EnterContinuousTimeMode": (),
-    "fmi3SetTime": (ctypes.c_double(1.0),),
-    "fmi3GetNumberOfContinuousStates": (ctypes.byref(ctypes.c_size_t()),),
-    "fmi3GetNumberOfVariableDependencies": (ctypes.c_uint(0), ctypes.byref(ctypes.c_size_t())),
-    "fmi3GetOutputDerivatives": ((ctypes.c_uint * 1)(0), ctypes.c_size_t(1), (ctypes.c_int32 * 1)(1),
-                                 (ctypes.c_double * 1)(), ctypes.c_size_t(1)),
-    "fmi3ActivateModelPartition": (ctypes.c_uint(0), ctypes.c_double(0.0)),
-}
-
-
-@pytest.mark.parametrize("function", sorted(UNSUPPORTED))
-def test_a_call_of_what_the_fmu_does_not_have_is_an_error_with_a_message(fmus3, function):
-    inst = Instance3(fmus3["SensorFaultInjector"])
-    inst.initialize()
-    assert inst.raw(function, *UNSUPPORTED[function]) == FMI3_ERROR
-    assert any(function in m and ("not supported" in m or "this FMU has no" in m) for m in inst.errors()), inst.log
-    assert inst.step(0.0, 1e-3)[0] == FMI3_OK
-    inst.free()
-
-
 def test_model_exchange_and_scheduled_execution_are_refused_at_instantiation(fmus3, tmp_path):
     md = read_model_description(str(fmus3["SupercavitatingVehicle"]))
     d = extract(str(fmus3["SupercavitatingVehicle"]), str(tmp_path / "fmu"))
@@ -287,76 +214,7 @@ def test_model_exchange_and_scheduled_execution_are_refused_at_instantiation(fmu
                       "fmi3InstantiateScheduledExecution: this FMU is for co-simulation only"]
 
 
-def test_after_a_model_failure_only_gets_state_reset_and_free_are_allowed(fmus3):
-    inst = Instance3(fmus3["SupercavitatingVehicle"])
-    inst.fmu.enterInitializationMode(startTime=0.0)
-    inst.set(R=0.2)   # wider than the cavity: initialisation fails
-    assert inst.raw("fmi3ExitInitializationMode") == FMI3_ERROR
-    assert inst.step(0.0, 1e-2)[0] == FMI3_ERROR
-    assert "fmi3DoStep is not allowed in state error" in inst.errors()[-1]
-    assert inst.raw("fmi3SetFloat64", *_vr_args(inst, "delta_f")) == FMI3_ERROR
-    assert inst.get_status("z")[0] == FMI3_OK
-    assert inst.raw("fmi3Reset") == FMI3_OK
-    inst.initialize()
-    assert inst.step(0.0, 1e-3)[0] == FMI3_OK
-    inst.free()
-
-
 # ---- FMU state -------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("model", MODELS)
-def test_a_serialized_state_restores_the_instance_bit_for_bit(fmus3, model):
-    inst = Instance3(fmus3[model])
-    inst.initialize()
-    outputs = [v.name for v in inst.md.modelVariables if v.causality == "output" and v.type == "Float64"]
-    t = 0.0
-    for _ in range(100):
-        assert inst.step(t, 1e-2)[0] == FMI3_OK
-        t += 1e-2
-    state = inst.fmu.getFMUState()
-    data = bytes(inst.fmu.serializeFMUState(state))
-    inst.fmu.freeFMUState(state)
-    assert data.startswith(b"supercav-state\n\0")
-    ahead = []
-    for _ in range(50):
-        inst.step(t + len(ahead) * 1e-2, 1e-2)
-        ahead.append([inst.get_status(n)[1] for n in outputs])
-    restored = inst.fmu.deserializeFMUState(data)
-    inst.fmu.setFMUState(restored)
-    inst.fmu.freeFMUState(restored)
-    assert inst.get_status("time") == (FMI3_OK, t)
-    again = []
-    for _ in range(50):
-        assert inst.step(t + len(again) * 1e-2, 1e-2)[0] == FMI3_OK
-        again.append([inst.get_status(n)[1] for n in outputs])
-    assert again == ahead
-    inst.free()
-
-
-def test_corrupt_and_foreign_states_are_refused_with_fmi3_error(fmus, fmus3):
-    inst = Instance3(fmus3["ActuatorFaultInjector"])
-    inst.initialize()
-    state = inst.fmu.getFMUState()
-    data = bytearray(inst.fmu.serializeFMUState(state))
-    inst.fmu.freeFMUState(state)
-    data[-3] ^= 0x01
-    st = ctypes.c_void_p()
-    assert inst.raw("fmi3DeserializeFMUState", (ctypes.c_uint8 * len(data)).from_buffer(data),
-                    ctypes.c_size_t(len(data)), ctypes.byref(st)) == FMI3_ERROR
-    assert any(m.startswith("fmi3DeserializeFMUState: the state's checksum") for m in inst.errors()), inst.log
-    # a state of the FMI 2.0 FMU of the same block
-    from fmi_helpers import Instance
-    other = Instance(fmus["ActuatorFaultInjector"])
-    other.initialize()
-    fmi2_state = bytes(other.fmu.serializeFMUstate(other.fmu.getFMUstate()))
-    other.free()
-    buf = (ctypes.c_uint8 * len(fmi2_state)).from_buffer_copy(fmi2_state)
-    assert inst.raw("fmi3DeserializeFMUState", buf, ctypes.c_size_t(len(fmi2_state)), ctypes.byref(st)) == FMI3_ERROR
-    assert any("the state is of another FMU or build" in m for m in inst.errors()), inst.log
-    assert inst.raw("fmi3SetFMUState", ctypes.c_void_p(12345)) == FMI3_ERROR
-    assert inst.step(0.0, 1e-3)[0] == FMI3_OK
-    inst.free()
-
-
 # ---- another engine --------------------------------------------------------------------------------------
 def test_ecos_runs_the_fmi3_ssp_as_the_master(fmus3):
     """The issue asks for 1e-3 m; Ecos steps the FMUs on the previous outputs, as the master in Jacobi order,

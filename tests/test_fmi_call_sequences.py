@@ -10,7 +10,7 @@ from fmpy import extract, read_model_description
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
+from supercav_cosim.cosim.fmi2 import FMI2_DISCARD, FMI2_ERROR, FMI2_OK
 from supercav_cosim.fmi.slave import FIXED_PARAMETER_MODES, FMI2_LEGAL
 from supercav_cosim.model.specs import real_value_error
 
@@ -109,7 +109,9 @@ def test_random_fmi_call_sequences_get_the_state_machines_answers(c_host, unzipp
                 h = float(cmd[2])
                 if state not in FMI2_LEGAL["fmi2DoStep"] or not (0.0 < h < math.inf):
                     assert status == FMI2_ERROR, (cmd, state)
-                elif status != FMI2_OK:  # the model failed (left its envelope): only reset helps
+                elif status == FMI2_DISCARD:  # the vehicle left the model's envelope: the FMU asks to terminate
+                    state = "step_failed"
+                elif status != FMI2_OK:  # the model failed: only reset helps
                     state = "error"
         # after fmi2Reset a legal sequence gives what a fresh instance gives
         assert lines[len(cmds) + 1:] == fresh, (cmds, lines[len(cmds):], fresh)

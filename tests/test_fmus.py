@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmi_helpers import BLOCKS, FMI_VERSIONS, MODELS, Instance
+from fmi_helpers import BLOCKS, FMI_VERSIONS, MODELS, Instance, Instance3
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
@@ -478,35 +478,41 @@ def test_reset_returns_to_the_instantiated_state(fmus):
     ("ActuatorFaultInjector", {"delta_f_cmd": 0.3, "delta_c_cmd": -0.1},
      {"fin__stuck__enabled": True, "fin__stuck__onset": 0.02, "cavitator__rate_limit__rate": 2.0}),
 ], ids=["plant", "controller", "controller-constrained", "faults"])
-def test_fmu_state_round_trip_restores_everything(fmus, model, inputs, params):
-    inst = Instance(fmus[model])
+@pytest.mark.parametrize("version", FMI_VERSIONS)
+def test_fmu_state_round_trip_restores_everything(fmus_of, version, model, inputs, params):
+    """Both versions: the state got in memory and the one serialized (with the runtime's header) each bring back
+    the C side's values, inputs included, and the run from there, bit for bit; an FMI 3.0 FMU's time too."""
+    inst = (Instance if version == 2 else Instance3)(fmus_of[version][model])
     inst.initialize(**params)
     inst.set(**inputs)
-    outs = [v.name for v in inst.md.modelVariables if v.causality == "output" and v.type == "Real"]
+    real = "Real" if version == 2 else "Float64"
+    outs = [v.name for v in inst.md.modelVariables if v.causality == "output" and v.type == real]
     for k in range(10):
-        inst.fmu.doStep(k * 0.005, 0.005)
-    state = inst.fmu.getFMUstate()
-    serialized = inst.fmu.serializeFMUstate(state)
+        inst.do_step(k * 0.005, 0.005)
+    state = inst.get_state()
+    serialized = inst.serialize(state)
+    assert serialized.startswith(b"supercav-state\n\0")
     t = 10 * 0.005
 
     def advance(n):
         for k in range(n):
             inst.set(**{n_: v * (1 + 0.1 * k) for n_, v in inputs.items()})
-            inst.fmu.doStep(t + k * 0.005, 0.005)
+            inst.do_step(t + k * 0.005, 0.005)
         return inst.get(*outs)
 
-    ins = [v.name for v in inst.md.modelVariables if v.causality == "input" and v.type == "Real"]
+    ins = [v.name for v in inst.md.modelVariables if v.causality == "input" and v.type == real]
+    ins += ["time"] if version == 3 else []   # FMI 3.0's independent variable can be read
     held = inst.get(*ins, *outs)   # the C side's values at the state, inputs included
     after = advance(10)
-    inst.fmu.setFMUstate(state)
+    inst.set_state(state)
     assert inst.get(*ins, *outs) == held
     assert advance(10) == after
-    restored = inst.fmu.deSerializeFMUstate(serialized)
-    inst.fmu.setFMUstate(restored)
+    restored = inst.deserialize(serialized)
+    inst.set_state(restored)
     assert inst.get(*ins, *outs) == held
     assert advance(10) == after
-    inst.fmu.freeFMUstate(state)
-    inst.fmu.freeFMUstate(restored)
+    inst.free_state(state)
+    inst.free_state(restored)
     inst.free()
 
 
@@ -521,36 +527,3 @@ def test_every_real_start_value_reads_back_as_the_declared_double(fmus, model):
     for v in md.modelVariables:
         if v.type == "Real" and v.name in declared and v.start is not None:
             assert float(v.start) == float(declared[v.name]), (v.name, v.start, declared[v.name])
-
-
-NATIVE = ROOT / "supercav_cosim" / "fmi" / "native"
-
-
-def _c_state_table() -> tuple[list[str], dict[str, tuple[int, ...]]]:
-    """fmi2_functions.c's state table as the C compiler sees it: each LEGAL_* mask's SHIM_* states, and the
-    mask each FMI function passes to REQUIRE (directly or through its SETTER/GETTER/STATUS_QUERY macro), the
-    SHIM_* states named in shim.h's enum order."""
-    import re
-    header = (NATIVE / "shim.h").read_text(encoding="utf-8")
-    enum = re.search(r"enum \{ (SHIM_INSTANTIATED[^}]*) \}", header).group(1)
-    names = [n.strip() for n in enum.split(",")]
-    source = (NATIVE / "fmi2_functions.c").read_text(encoding="utf-8").replace("\\\n", " ")
-    masks = {m: re.findall(r"SHIM_IN\((SHIM_\w+)\)", body) or (names if "SHIM_IN_ANY" in body else [])
-             for m, body in re.findall(r"#define (LEGAL_\w+) (.*)", source)}
-    calls = dict(re.findall(r'REQUIRE\(c, "(\w+)", (LEGAL_\w+)\)', source))
-    for macro, mask in re.findall(r"#define (SETTER|GETTER|STATUS_QUERY)\(name.*?REQUIRE\(c, #name, (LEGAL_\w+)\)",
-                                  source):
-        calls.update({name: mask for name in re.findall(rf"^{macro}\((\w+),", source, re.MULTILINE)})
-    return names, {name: tuple(sorted(names.index(s) for s in masks[mask])) for name, mask in calls.items()}
-
-
-def test_the_c_state_table_is_the_declared_one():
-    """The FMI 2.0 state table is declared once (fmi/slave.py FMI2_LEGAL); the C side's masks are held to it:
-    a mask widened or narrowed in fmi2_functions.c, or a function left out of either, fails here."""
-    from supercav_cosim.fmi.slave import FMI2_LEGAL, MODES
-    names, table = _c_state_table()
-    assert [n.removeprefix("SHIM_") for n in names] == ["INSTANTIATED", "INITIALIZATION", "STEP_COMPLETE", "ERROR",
-                                                         "TERMINATED"]
-    assert len(names) == len(MODES)    # the mode codes the slave and the shim share, in one order
-    declared = {name: tuple(sorted(MODES.index(m) for m in modes)) for name, modes in FMI2_LEGAL.items()}
-    assert table == declared

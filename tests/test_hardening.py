@@ -1,6 +1,5 @@
-"""Hardening: the FMI 2.0 state machine, a vehicle leaving the model's envelope as an outcome, no leak per
-instantiation, atomic results under SIGKILL."""
-import ctypes
+"""Hardening: a vehicle leaving the model's envelope as an outcome, no leak per instantiation, atomic results
+under SIGKILL.  (The FMI state machines of both versions: test_fmi_state_machine.py.)"""
 import json
 import math
 import signal
@@ -11,122 +10,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmi_helpers import FMI_VERSIONS, MODELS, Instance, Instance3
+from fmi_helpers import FMI_VERSIONS, Instance, Instance3
 from fmpy import extract, read_model_description
 from paths import ROOT
 
-from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
+from supercav_cosim.cosim.fmi2 import FMI2_OK
 from supercav_cosim.loop import Diverged, simulate
 from supercav_cosim.scenario import load_scenario
 
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
-
-
-def _raw(inst, name, *args):
-    """The FMU's own function, its status returned (fmpy's wrappers raise)."""
-    return getattr(inst.fmu.dll, name)(inst.fmu.component, *args)
-
-
-def _setup(inst):
-    return _raw(inst, "fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
-
-
-def _enter(inst):
-    return _raw(inst, "fmi2EnterInitializationMode")
-
-
-def _exit(inst):
-    return _raw(inst, "fmi2ExitInitializationMode")
-
-
-def _get(inst):
-    vr, val = (ctypes.c_uint * 1)(inst.vr[next(v.name for v in inst.md.modelVariables if v.causality == "output"
-                                                and v.type == "Real")]), (ctypes.c_double * 1)()
-    return _raw(inst, "fmi2GetReal", vr, 1, val)
-
-
-def _set_input(inst):
-    name = next(v.name for v in inst.md.modelVariables if v.causality == "input")
-    return _raw(inst, "fmi2SetReal", (ctypes.c_uint * 1)(inst.vr[name]), 1, (ctypes.c_double * 1)(0.1))
-
-
-def _step(inst, t=0.0, h=1e-3):
-    return _raw(inst, "fmi2DoStep", ctypes.c_double(t), ctypes.c_double(h), 1)
-
-
-def _terminate(inst):
-    return _raw(inst, "fmi2Terminate")
-
-
-def _in_step(inst):
-    assert (_setup(inst), _enter(inst), _exit(inst)) == (FMI2_OK,) * 3
-
-
-def _terminated(inst):
-    _in_step(inst)
-    assert _terminate(inst) == FMI2_OK
-
-
-# (how to get there, the illegal call, the state named in the message)
-ILLEGAL = [
-    (lambda i: None, _step, "instantiated"),
-    (lambda i: None, _get, "instantiated"),
-    (lambda i: None, _exit, "instantiated"),
-    (lambda i: None, _terminate, "instantiated"),
-    (lambda i: _enter(i), _enter, "initialization mode"),
-    (lambda i: _enter(i), _setup, "initialization mode"),
-    (lambda i: _enter(i), _step, "initialization mode"),
-    (lambda i: _enter(i), _terminate, "initialization mode"),
-    (_in_step, _setup, "step complete"),
-    (_in_step, _enter, "step complete"),
-    (_in_step, _exit, "step complete"),
-    (_terminated, _step, "terminated"),
-    (_terminated, _set_input, "terminated"),
-    (_terminated, _terminate, "terminated"),
-    (_terminated, _enter, "terminated"),
-]
-
-
-@pytest.mark.parametrize("model", MODELS)
-def test_illegal_calls_are_errors_that_name_the_function_and_the_state(fmus, model):
-    for k, (prepare, call, state) in enumerate(ILLEGAL):
-        inst = Instance(fmus[model], f"i{k}")
-        prepare(inst)
-        before = len(inst.errors())
-        assert call(inst) == FMI2_ERROR, (k, call.__name__, state)
-        message = inst.errors()[before:]
-        assert message and f"not allowed in state {state}" in message[-1], (k, message)
-        assert _raw(inst, "fmi2Reset") == FMI2_OK  # still resettable, and usable again
-        _in_step(inst)
-        assert _step(inst) == FMI2_OK
-        inst.free()
-
-
-@pytest.mark.parametrize("model", MODELS)
-def test_unsupported_calls_are_errors(fmus, model):
-    """fmi2CancelStep (no asynchronous steps) is refused and logged, and leaves the instance as it was; the bad
-    step arguments: tests/test_fmus.py."""
-    inst = Instance(fmus[model])
-    _in_step(inst)
-    assert _raw(inst, "fmi2CancelStep") == FMI2_ERROR
-    assert any("not supported" in m for m in inst.errors())
-    assert _step(inst, 0.0, 1e-3) == FMI2_OK
-    inst.free()
-
-
-def test_after_a_model_failure_only_gets_state_reset_and_free_are_allowed(fmus):
-    p = Instance(fmus["SupercavitatingVehicle"])
-    _setup(p)
-    _enter(p)
-    p.set(R=0.2)  # wider than the cavity: initialisation fails
-    assert _exit(p) == FMI2_ERROR
-    assert _step(p) == FMI2_ERROR and "not allowed in state error" in p.errors()[-1]
-    assert _set_input(p) == FMI2_ERROR
-    assert _get(p) == FMI2_OK
-    assert _raw(p, "fmi2Reset") == FMI2_OK
-    _in_step(p)
-    assert _step(p) == FMI2_OK
-    p.free()
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,7 +1,7 @@
 """Serialized FMU states as untrusted input (fmu_shim.c "serialized FMU states", fmi/slave.py _checked_state):
-every bad state is refused by fmi2DeSerializeFMUstate with fmi2Error and a message naming what is wrong,
-never fmi2Fatal, and the instance is exactly as it was; a good state restored in another process continues
-bit for bit."""
+every bad state is refused by fmi2DeSerializeFMUstate (fmi3DeserializeFMUState) with fmi2Error (fmi3Error) and
+a message naming what is wrong, never fatal, and the instance is exactly as it was; a state of the other version's
+twin is refused; a good state restored in another process continues bit for bit."""
 import ctypes
 import json
 import struct
@@ -9,7 +9,8 @@ import subprocess
 import sys
 
 import pytest
-from fmi_helpers import MODELS, Instance
+from fmi_helpers import FMI_VERSIONS, MODELS, Instance, Instance3
+from fmpy import read_model_description
 from paths import ROOT
 
 from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
@@ -35,27 +36,33 @@ def with_header(payload: bytes, guid: str, fmt: int = 1) -> bytes:
             + guid.encode().ljust(64, b"\0") + payload)
 
 
-def _stepped(fmus, model, steps=20, name="a"):
-    inst = Instance(fmus[model], name=name)
+def _stepped(fmus, model, steps=20, name="a", version=2):
+    inst = (Instance if version == 2 else Instance3)(fmus[model], name=name)
     inst.initialize()
     inst.set(**INPUTS[model])
     for k in range(steps):
-        inst.fmu.doStep(k * 1e-3, 1e-3)   # fmpy raises on a status worse than a warning
+        inst.do_step(k * 1e-3, 1e-3)   # fmpy raises on a status worse than a warning
     return inst
 
 
 def _serialized(inst) -> bytes:
-    state = inst.fmu.getFMUstate()
-    data = bytes(inst.fmu.serializeFMUstate(state))
-    inst.fmu.freeFMUstate(state)
+    state = inst.get_state()
+    data = inst.serialize(state)
+    inst.free_state(state)
     return data
 
 
+#: each version's function that decodes a serialized state
+DESERIALIZE = {Instance: "fmi2DeSerializeFMUstate", Instance3: "fmi3DeserializeFMUState"}
+
+
 def _deserialize(inst, data: bytes):
-    """(status of fmi2DeSerializeFMUstate, the state or None), called raw: fmpy would raise on the status."""
+    """(status of fmi2DeSerializeFMUstate / fmi3DeserializeFMUState, the state or None), called raw: fmpy would
+    raise on the status."""
     state = ctypes.c_void_p()
-    buf = (ctypes.c_char * max(1, len(data))).from_buffer_copy(data or b"\0")
-    status = inst.fmu.dll.fmi2DeSerializeFMUstate(inst.fmu.component, buf, len(data), ctypes.byref(state))
+    byte = ctypes.c_char if isinstance(inst, Instance) else ctypes.c_uint8   # fmi2Byte, fmi3Byte
+    buf = (byte * max(1, len(data))).from_buffer_copy(data or b"\0")
+    status = getattr(inst.fmu.dll, DESERIALIZE[type(inst)])(inst.fmu.component, buf, len(data), ctypes.byref(state))
     return status, state
 
 
@@ -80,7 +87,8 @@ def _bad_states(data: bytes, guid: str, other_guid: str, inst) -> dict:
     n_buf = len(_payload(data)["buffer"])
     first_param = 0
     out_lo = min(v.valueReference for v in inst.md.modelVariables if v.causality == "output")
-    in_vrs = [v.valueReference for v in inst.md.modelVariables if v.causality == "input" and v.type == "Real"]
+    in_vrs = [v.valueReference for v in inst.md.modelVariables
+              if v.causality == "input" and v.type in ("Real", "Float64")]
 
     def set_key(key, value):
         return lambda s: s.__setitem__(key, value)
@@ -140,16 +148,20 @@ def _nan_in(tree):
     raise AssertionError("no number in the block memory")
 
 
+@pytest.mark.parametrize("version", FMI_VERSIONS)
 @pytest.mark.parametrize("model", MODELS)
-def test_every_bad_state_is_refused_with_fmi2error_and_the_instance_is_unchanged(fmus, model):
-    inst = _stepped(fmus, model)
+def test_every_bad_state_is_refused_with_an_error_and_the_instance_is_unchanged(fmus_of, version, model):
+    """fmi2Error / fmi3Error (the same code), never fatal, a message saying what is wrong, and the instance
+    exactly as it was (its own serialized state and every Real)."""
+    fmus = fmus_of[version]
+    inst = _stepped(fmus, model, version=version)
     other = MODELS[(MODELS.index(model) + 1) % len(MODELS)]
-    other_guid = Instance(fmus[other], name="other").md.guid
+    other_guid = read_model_description(str(fmus[other])).guid
     data = _serialized(inst)
     assert _deserialize(inst, data)[0] == FMI2_OK   # the good state is taken
     before = _serialized(inst)
-    outputs = [v.valueReference for v in inst.md.modelVariables if v.type == "Real"]
-    values = inst.fmu.getReal(outputs)
+    outputs = [v.name for v in inst.md.modelVariables if v.type == ("Real" if version == 2 else "Float64")]
+    values = inst.get(*outputs)
     refused = {}
     for name, (bad, says) in _bad_states(data, inst.md.guid, other_guid, inst).items():
         del inst.log[:]
@@ -157,10 +169,11 @@ def test_every_bad_state_is_refused_with_fmi2error_and_the_instance_is_unchanged
         refused[name] = status
         assert status == FMI2_ERROR, (name, status, inst.log)
         assert any(says in m for m in inst.errors()), (name, says, inst.errors())
-        assert _serialized(inst) == before and inst.fmu.getReal(outputs) == values, name
+        assert version == 2 or not any("fmi2" in m for m in inst.errors()), inst.errors()   # FMI 3.0's names
+        assert _serialized(inst) == before and inst.get(*outputs) == values, name
     assert len(refused) == 31
     # and the instance still steps as it did
-    inst.fmu.doStep(20e-3, 1e-3)
+    inst.do_step(20e-3, 1e-3)
 
 
 def _slave_classes():
@@ -278,3 +291,16 @@ def test_string_calls_and_bad_state_handles_are_refused_not_fatal(fmus, model):
     assert out == {k: FMI2_ERROR for k in out}, out
     for says in ("not a String", "the FMU state is NULL", "not an FMU state of this instance"):
         assert any(says in m for m in messages), (says, messages)
+
+
+def test_a_state_of_the_fmi2_twin_is_refused_by_the_fmi3_fmu(fmus_of):
+    """The same block's FMI 2.0 FMU is another FMU (its GUID is not the FMI 3.0 FMU's instantiation token): its
+    state is refused; so is a handle that is no state of the instance; the instance steps on."""
+    inst = _stepped(fmus_of[3], "ActuatorFaultInjector", steps=0, version=3)
+    twin = _stepped(fmus_of[2], "ActuatorFaultInjector", steps=0)
+    assert _deserialize(inst, _serialized(twin))[0] == FMI2_ERROR
+    assert any("the state is of another FMU or build" in m for m in inst.errors()), inst.log
+    assert inst.raw("fmi3SetFMUState", ctypes.c_void_p(12345)) == FMI2_ERROR
+    assert inst.step(0.0, 1e-3)[0] == FMI2_OK
+    twin.free()
+    inst.free()

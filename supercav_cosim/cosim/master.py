@@ -109,6 +109,8 @@ class _Instance:
         def log(env, instance, status, category, message):
             if status >= FMI2_DISCARD:
                 messages.append(f"{instance.decode()}: {message.decode()}")
+            if status == FMI2_DISCARD:
+                self.discard_message = message.decode()
 
         self._logger = fmi2CallbackLoggerTYPE(log)
         cb = fmi2CallbackFunctions()
@@ -119,6 +121,30 @@ class _Instance:
             self.fmu.instantiate(callbacks=cb)
         except Exception as e:  # noqa: BLE001 - fmpy raises a bare Exception when fmi2Instantiate returns NULL
             raise CosimError(f"{comp.name}: fmi2Instantiate failed: {e}") from None
+        self._ask_for_discard_messages()
+
+    #: the log category of the messages that say why a step was discarded (fmi/slave.py LOG_CATEGORIES)
+    DISCARD_CATEGORY = "logStatusDiscard"
+    #: the message an FMU logged with status discard, last (why it cannot go on), or None
+    discard_message: str | None = None
+
+    def _ask_for_discard_messages(self) -> None:
+        """Debug logging on for :data:`DISCARD_CATEGORY` when the FMU declares it: FMI 2.0 and 3.0 log a discard
+        only in debug mode."""
+        if any(c.name == self.DISCARD_CATEGORY for c in self.md.logCategories):
+            self.fmu.setDebugLogging(True, [self.DISCARD_CATEGORY])
+
+    def terminated_at(self) -> float | None:
+        """After a step returned fmi2Discard: the time the FMU stopped at when it asks to terminate the simulation
+        (fmi2GetBooleanStatus(fmi2Terminated), fmi2GetRealStatus(fmi2LastSuccessfulTime)); None when it does not
+        or cannot say."""
+        terminated, last = ctypes.c_int(0), ctypes.c_double(0.0)
+        if (self.dll.fmi2GetBooleanStatus(self.c, _FMI2_TERMINATED, ctypes.byref(terminated)) != FMI2_OK
+                or not terminated.value):
+            return None
+        if self.dll.fmi2GetRealStatus(self.c, _FMI2_LAST_SUCCESSFUL_TIME, ctypes.byref(last)) != FMI2_OK:
+            return None
+        return last.value
 
     def enter_initialization(self, start: float, stop: float) -> None:
         self.call("fmi2SetupExperiment", 0, 0.0, start, 1, stop)
@@ -269,6 +295,8 @@ class _Instance:
 
 
 _FMI2_TRUE = ctypes.c_int(1)
+#: fmi2StatusKind's fmi2LastSuccessfulTime and fmi2Terminated
+_FMI2_LAST_SUCCESSFUL_TIME, _FMI2_TERMINATED = 2, 3
 
 
 class _Instance3(_Instance):
@@ -293,12 +321,20 @@ class _Instance3(_Instance):
         def log(env, status, category, message):
             if status >= FMI2_DISCARD:   # fmi3Discard: the same codes
                 messages.append(f"{comp.name}: {message.decode()}")
+            if status == FMI2_DISCARD:
+                self.discard_message = message.decode()
 
         try:
             self.fmu.instantiate(visible=False, loggingOn=False, eventModeUsed=False, earlyReturnAllowed=False,
                                  logMessage=log)
         except Exception as e:  # noqa: BLE001 - fmpy raises a bare Exception when the instantiation returns NULL
             raise CosimError(f"{comp.name}: fmi3InstantiateCoSimulation failed: {e}") from None
+        self._ask_for_discard_messages()
+
+    def terminated_at(self) -> float | None:
+        """After a step returned fmi3Discard: lastSuccessfulTime when that step set terminateSimulation, else
+        None."""
+        return self.last_time.value if self.step_flags[1] else None
 
     def enter_initialization(self, start: float, stop: float) -> None:
         self.call("fmi3EnterInitializationMode", False, 0.0, start, True, stop)
@@ -579,7 +615,7 @@ def _step_in_python(order, grid, coupling, record, reads, bools, ticker, interru
             def rows_to_k(k=k):
                 store_row()
                 return assemble(k + 1)
-            raise _failed_step(e, t, rows_to_k) from None
+            raise _failed_step(e, t, rows_to_k, next(i for i in order if i.name == e.instance)) from None
         except Exception as e:
             raise CosimError(f"step at t = {t:g} failed: {e}") from None
         store_row()
@@ -595,13 +631,16 @@ def _step_in_python(order, grid, coupling, record, reads, bools, ticker, interru
     return assemble(len(grid))
 
 
-def _failed_step(e: FmiCallError, t: float, rows) -> CosimError:
-    """What a call that failed in the step from t raises, in either loop: for fmi2DoStep, StepFailed with the
-    rows up to t (``rows()``; values a component had not given for t yet are its previous ones), a result for
-    the caller to judge; for any other call, CosimError."""
+def _failed_step(e: FmiCallError, t: float, rows, inst: "_Instance") -> CosimError:
+    """What a call of ``inst`` that failed in the step from t raises, in either loop: for fmi2DoStep, StepFailed
+    with the rows up to t (``rows()``; values a component had not given for t yet are its previous ones), a
+    result for the caller to judge, and, when the step was discarded by an FMU that asks to terminate, when it
+    stopped and the message it gave; for any other call, CosimError."""
     if e.function not in ("fmi2DoStep", "fmi3DoStep"):
         return CosimError(f"step at t = {t:g} failed: {e}")
-    return StepFailed(f"step at t = {t:g} failed: {e}", rows(), t, e.instance, [])
+    terminated_at = inst.terminated_at() if e.status == FMI2_DISCARD else None
+    return StepFailed(f"step at t = {t:g} failed: {e}", rows(), t, e.instance, [], terminated_at,
+                      inst.discard_message if terminated_at is not None else None)
 
 
 #: the C loop returns to Python about this often (s of wall time): progress, and Ctrl-C, are seen then
@@ -640,10 +679,11 @@ def _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, s
             inst, function = order[failure.component], stepper.failed_function()
             t, h = grid[k], grid[k + 1] - grid[k]
             detail = f"({t:.17g}, {h:.17g})" if function in ("fmi2DoStep", "fmi3DoStep") else ""
+            stepper.report_termination(failure.component, inst)
             try:
                 check_status(failure.status, inst.name, function, detail)
             except FmiCallError as e:
-                raise _failed_step(e, t, lambda k=k: assemble(k + 1)) from None
+                raise _failed_step(e, t, lambda k=k: assemble(k + 1), inst) from None
         if k == take:
             checkpoints.take(k, stepper)
         if interrupt.pending:

@@ -128,7 +128,8 @@ class _Component(ctypes.Structure):
                 ("ff_pos", _size_p), ("rec_val", _double_p), ("rec_bool", _int_p),
                 ("n_sources", ctypes.c_size_t), ("source", ctypes.POINTER(_double_p)), ("target", _size_p),
                 ("timed", ctypes.c_int), ("seconds", ctypes.c_double * 4), ("fmi3", ctypes.c_int),
-                ("bool_bytes", ctypes.POINTER(ctypes.c_bool))]
+                ("bool_bytes", ctypes.POINTER(ctypes.c_bool)), ("terminate", ctypes.c_bool),
+                ("last_successful_time", ctypes.c_double)]
 
 
 class _Failure(ctypes.Structure):
@@ -203,3 +204,10 @@ class CStepper:
 
     def failed_function(self) -> str:
         return self.function_names[self.failure.component][self.failure.function]
+
+    def report_termination(self, i: int, inst) -> None:
+        """What the last fmi3DoStep of component ``i`` said of terminating, into its instance (master.py
+        ``_Instance3.terminated_at`` reads it); FMI 2.0 instances are asked after the step."""
+        c = self.components[i]
+        if c.fmi3:
+            inst.step_flags[1], inst.last_time.value = c.terminate, c.last_successful_time

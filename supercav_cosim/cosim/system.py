@@ -15,11 +15,16 @@ class CosimError(RuntimeError):
 
 class StepFailed(CosimError):
     """A component's fmi2DoStep failed.  ``partial`` holds the recorded rows up to and including the
-    communication point the failed step started from (``time``); ``messages`` are what the FMUs logged."""
+    communication point the failed step started from (``time``); ``messages`` are what the FMUs logged.
+    ``terminated_at``: when the step was discarded by a component that asks to terminate the simulation (FMI 2.0's
+    fmi2Terminated, FMI 3.0's terminateSimulation), the time it stopped at (fmi2LastSuccessfulTime,
+    lastSuccessfulTime), else None; ``reason``, then, the message it logged with status discard."""
 
-    def __init__(self, message: str, partial, time: float, component: str, messages: list[str]):
+    def __init__(self, message: str, partial, time: float, component: str, messages: list[str],
+                 terminated_at: float | None = None, reason: str | None = None):
         super().__init__(message)
         self.partial, self.time, self.component, self.messages = partial, time, component, messages
+        self.terminated_at, self.reason = terminated_at, reason
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,8 @@ LICENSE = "MIT"
 
 LOG_CATEGORIES = {
     "logStatusWarning": "Messages with status warning",
+    "logStatusDiscard": "Messages with status discard: why the model cannot go on (a vehicle outside the model's "
+                        "envelope: the variable, its value and the limit), logged as fmi2DoStep returns fmi2Discard",
     "logStatusError": "Messages with status error: bad inputs, bad parameters, failed steps",
     "logStatusFatal": "Messages with status fatal",
     "logAll": "All messages",
@@ -58,9 +60,11 @@ TIME_RELATIVE_TOLERANCE = 1e-9
 PLATFORMS = ("linux64", "x86_64-linux")
 #: the instance's modes, by the code stored in the buffer's mode slot: the FMI states of the shim's state machine
 #: (fmi/native/shim.h SHIM_*, in this order; tests/test_fmus.py checks it).  "error": the model failed; only
-#: gets, FMU state, reset and free are then legal
-MODES = ("instantiated", "initialization", "step", "error", "terminated")
-_GET_STATES = ("initialization", "step", "error", "terminated")
+#: gets, FMU state, reset and free are then legal.  "step_failed" (FMI 2.0's stepFailed): fmi2DoStep returned
+#: fmi2Discard because the model cannot go on (a vehicle outside its envelope), fmi2GetBooleanStatus(fmi2Terminated)
+#: is true and fmi2GetRealStatus(fmi2LastSuccessfulTime) the time it stopped at; fmi2Terminate is legal too
+MODES = ("instantiated", "initialization", "step", "error", "terminated", "step_failed")
+_GET_STATES = ("initialization", "step", "error", "terminated", "step_failed")
 _SET_STATES = ("instantiated", "initialization", "step")
 #: FMI 2.0's state table (as the Modelica Reference-FMUs' fmi2Functions.c): the modes in which each call is
 #: legal; fmi2Instantiate, fmi2FreeInstance and fmi2Reset are legal in every mode.  Declared here once:
@@ -71,13 +75,13 @@ FMI2_LEGAL = {
     "fmi2EnterInitializationMode": ("instantiated",),
     "fmi2ExitInitializationMode": ("initialization",),
     "fmi2DoStep": ("step",),
-    "fmi2Terminate": ("step",),
+    "fmi2Terminate": ("step", "step_failed"),
     **dict.fromkeys(("fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString"), _GET_STATES),
     **dict.fromkeys(("fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean", "fmi2SetString"), _SET_STATES),
     **dict.fromkeys(("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize",
                      "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate"), MODES),
     **dict.fromkeys(("fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus",
-                     "fmi2GetStringStatus"), ("step", "error", "terminated")),
+                     "fmi2GetStringStatus"), ("step", "error", "terminated", "step_failed")),
 }
 #: a parameter (variability fixed) takes a new value only in these modes
 FIXED_PARAMETER_MODES = ("instantiated", "initialization")
@@ -230,7 +234,7 @@ class BlockSlave(Fmi2Slave):
 
     @property
     def mode(self) -> str:
-        """instantiated | initialization | step | error, kept in the buffer where the shim reads it."""
+        """One of :data:`MODES`, kept in the buffer where the shim reads it."""
         return MODES[int(self._buf[self._mode_slot])]
 
     @mode.setter
@@ -378,7 +382,8 @@ class BlockSlave(Fmi2Slave):
             self.time = t + h
             self._write_outputs(held)
         except EnvelopeError as e:  # the model cannot go on: an outcome of the run, reported as such
-            self.error(f"fmi2DoStep at t = {t!r}: {e}", fatal_to_instance=True)
+            self.log(e.reason, Fmi2Status.discard, "logStatusDiscard")
+            self.time, self.mode = e.time, "step_failed"
             return False
         except Exception as e:  # noqa: BLE001 - nothing may escape to pythonfmu (it would be fmi2Fatal)
             self.error(f"fmi2DoStep at t = {t!r} failed: {type(e).__name__}: {e}", fatal_to_instance=True)

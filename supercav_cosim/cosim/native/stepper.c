@@ -62,6 +62,8 @@ typedef struct {
     double seconds[4];
     int fmi3;                    /* nonzero: the functions are FMI 3.0's (fmi3SetFloat64, ...) */
     bool *bool_bytes;            /* FMI 3.0: the Booleans as read, copied into bool_val */
+    bool terminate;              /* FMI 3.0: the last fmi3DoStep's terminateSimulation ... */
+    double last_successful_time; /* ... and lastSuccessfulTime */
 } stepper_component;
 
 typedef struct {
@@ -113,10 +115,9 @@ static int get_boolean(stepper_component *c) {
 static int step(stepper_component *c, double t, double h) {
     if (!c->fmi3)
         return c->do_step(c->instance, t, h, 1);
-    bool event_handling_needed, terminate, early_return;
-    double last_successful_time;
-    return ((do_step3_fn)(void *)c->do_step)(c->instance, t, h, true, &event_handling_needed, &terminate,
-                                             &early_return, &last_successful_time);
+    bool event_handling_needed, early_return;
+    return ((do_step3_fn)(void *)c->do_step)(c->instance, t, h, true, &event_handling_needed, &c->terminate,
+                                             &early_return, &c->last_successful_time);
 }
 
 static int set_inputs(stepper_component *c, int *status) {

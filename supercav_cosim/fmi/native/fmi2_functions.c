@@ -8,17 +8,19 @@
 #include "shim.h"
 
 /* which call is legal in which states ("error": the model failed; only gets, the FMU-state calls, fmi2Reset and
-   fmi2FreeInstance are then allowed) */
+   fmi2FreeInstance are then allowed; "step failed": fmi2DoStep returned fmi2Discard, the slave wants the simulation
+   to terminate, and fmi2Terminate is allowed too) */
 #define LEGAL_fmi2SetupExperiment SHIM_IN(SHIM_INSTANTIATED)
 #define LEGAL_fmi2EnterInitializationMode SHIM_IN(SHIM_INSTANTIATED)
 #define LEGAL_fmi2ExitInitializationMode SHIM_IN(SHIM_INITIALIZATION)
-#define LEGAL_fmi2Terminate SHIM_IN(SHIM_STEP_COMPLETE)
+#define LEGAL_fmi2Terminate (SHIM_IN(SHIM_STEP_COMPLETE) | SHIM_IN(SHIM_STEP_FAILED))
 #define LEGAL_fmi2DoStep SHIM_IN(SHIM_STEP_COMPLETE)
 #define LEGAL_GET (SHIM_IN(SHIM_INITIALIZATION) | SHIM_IN(SHIM_STEP_COMPLETE) | SHIM_IN(SHIM_ERROR) | \
-                   SHIM_IN(SHIM_TERMINATED))
+                   SHIM_IN(SHIM_TERMINATED) | SHIM_IN(SHIM_STEP_FAILED))
 #define LEGAL_SET (SHIM_IN(SHIM_INSTANTIATED) | SHIM_IN(SHIM_INITIALIZATION) | SHIM_IN(SHIM_STEP_COMPLETE))
 #define LEGAL_FMU_STATE SHIM_IN_ANY
-#define LEGAL_STATUS (SHIM_IN(SHIM_STEP_COMPLETE) | SHIM_IN(SHIM_ERROR) | SHIM_IN(SHIM_TERMINATED))
+#define LEGAL_STATUS (SHIM_IN(SHIM_STEP_COMPLETE) | SHIM_IN(SHIM_ERROR) | SHIM_IN(SHIM_TERMINATED) | \
+                      SHIM_IN(SHIM_STEP_FAILED))
 
 #define REQUIRE(c, function, states)                                   \
     do {                                                               \

@@ -838,6 +838,11 @@ FMI3_Export fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentComm
 {
     REQUIRE(instance, "fmi3DoStep", MASK_fmi3DoStep);
     Instance *i = I(instance);
+    if (shim_state(i->inner) == SHIM_STEP_FAILED) { /* it asked to terminate: fmi3Terminate is what is left */
+        log_error(i, "fmi3DoStep: the FMU asked to terminate the simulation at t = %.17g (terminateSimulation)",
+                  shim_time(i->inner));
+        return fmi3Error;
+    }
     const double t = currentCommunicationPoint, h = communicationStepSize;
     double end = t + h;
     int early = 0;
@@ -848,9 +853,12 @@ FMI3_Export fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentComm
     }
     fmi2Status st = shim_do_step(i->inner, t, early ? te - t : h, noSetFMUStatePriorToCurrentPoint);
     const int ok = st <= fmi2Warning;
+    /* fmi3Discard with terminateSimulation: the model cannot go on (a vehicle outside the model's envelope), and
+       lastSuccessfulTime is when it stopped */
+    const int terminate = st == fmi2Discard && shim_state(i->inner) == SHIM_STEP_FAILED;
     if (eventHandlingNeeded) *eventHandlingNeeded = ok && i->event_mode_used && te <= end;
-    if (terminateSimulation) *terminateSimulation = fmi3False;
+    if (terminateSimulation) *terminateSimulation = terminate ? fmi3True : fmi3False;
     if (earlyReturn) *earlyReturn = ok && early;
-    if (lastSuccessfulTime) *lastSuccessfulTime = ok ? shim_time(i->inner) : t;
+    if (lastSuccessfulTime) *lastSuccessfulTime = ok || terminate ? shim_time(i->inner) : t;
     return (fmi3Status)st;
 }

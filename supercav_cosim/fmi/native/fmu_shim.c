@@ -124,15 +124,18 @@ typedef struct {
 /* ---- the model's life-cycle states --------------------------------------------------------------------------
  * The states (shim.h SHIM_*), with the codes the slave keeps in the buffer's mode slot (fmi/slave.py MODES): those
  * of FMI 2.0 co-simulation, onto which fmi3_functions.c maps FMI 3.0's.  "error" is the state after the model
- * itself failed (inconsistent parameters, a failed step, a vehicle outside the model's envelope).  Which call is
+ * itself failed (inconsistent parameters, a failed step); "step failed" the state after a step the model could
+ * not complete and after which it wants the simulation to end (a vehicle outside the model's envelope: fmi2DoStep
+ * returns fmi2Discard, fmi2GetBooleanStatus(fmi2Terminated) says so, fmi2GetRealStatus(fmi2LastSuccessfulTime)
+ * says when).  Which call is
  * legal in which state is each function table's (fmi2_functions.c, fmi3_functions.c): the runtime's functions
  * (shim_*) are called only where they are legal.  A call refused for its arguments (a NaN input, a step at the
  * wrong time) returns fmi2Error and leaves the state. */
 enum { STATE_INSTANTIATED = SHIM_INSTANTIATED, STATE_INITIALIZATION = SHIM_INITIALIZATION,
        STATE_STEP_COMPLETE = SHIM_STEP_COMPLETE, STATE_ERROR = SHIM_ERROR, STATE_TERMINATED = SHIM_TERMINATED,
-       N_STATES };
+       STATE_STEP_FAILED = SHIM_STEP_FAILED, N_STATES };
 static const char *STATE_NAMES[N_STATES] = {"instantiated", "initialization mode", "step complete", "error",
-                                            "terminated"};
+                                            "terminated", "step failed"};
 
 static int state_of(const ShimComponent *s)
 {
@@ -1157,7 +1160,7 @@ static int buffer_is_current(ShimComponent *s, const char *function, const fmi2V
                              int type)
 {
     const int mode = MODE_SLOT(s);
-    const int stale = STALE_SLOT(s) != 0.0 && mode != STATE_ERROR;
+    const int stale = STALE_SLOT(s) != 0.0 && mode != STATE_ERROR && mode != STATE_STEP_FAILED;
     int current = 1;
     for (size_t i = 0; i < nvr; ++i) {
         const Variable *v = variable(s, function, vr[i], type);
@@ -1468,22 +1471,45 @@ fmi2Status shim_do_step(void *c, fmi2Real currentCommunicationPoint, fmi2Real co
            the model by setting its mode to error */
         ShimComponent *s = S(c);
         int ok = call_slave(s, s->py_step, 1, currentCommunicationPoint, communicationStepSize);
+        if (!ok && !s->error_logged && state_of(s) == STATE_STEP_FAILED) return fmi2Discard;
         return ok && !s->error_logged ? fmi2OK : fmi2Error;
     }
     FORWARD(c, real_fmi2DoStep(S(c)->inner, currentCommunicationPoint, communicationStepSize,
                                noSetFMUStatePriorToCurrentPoint));
 }
-/* FMI 2.0's status queries, answered by pythonfmu */
+/* FMI 2.0's status queries: with the values in C, fmi2Terminated and fmi2LastSuccessfulTime are answered here (the
+   slave keeps its state in the mode slot and its time in the time slot: after a step failed, the time it stopped
+   at); the rest by pythonfmu */
 #define STATUS_QUERY(shim_name, real, type)                                                             \
     fmi2Status shim_name(void *c, const fmi2StatusKind s, type *value)                                 \
     {                                                                                                  \
         FORWARD(c, real(S(c)->inner, s, value));                                                       \
     }
 STATUS_QUERY(shim_get_status, real_fmi2GetStatus, fmi2Status)
-STATUS_QUERY(shim_get_real_status, real_fmi2GetRealStatus, fmi2Real)
 STATUS_QUERY(shim_get_integer_status, real_fmi2GetIntegerStatus, fmi2Integer)
-STATUS_QUERY(shim_get_boolean_status, real_fmi2GetBooleanStatus, fmi2Boolean)
 STATUS_QUERY(shim_get_string_status, real_fmi2GetStringStatus, fmi2String)
+static fmi2Status answered_status(ShimComponent *s, const char *function, const void *value)
+{
+    if (value) return fmi2OK;
+    shim_error(s, "%s: value is NULL", function);
+    return fmi2Error;
+}
+fmi2Status shim_get_real_status(void *c, const fmi2StatusKind kind, fmi2Real *value)
+{
+    if (FAST(c) && kind == fmi2LastSuccessfulTime) {
+        if (value) *value = TIME_SLOT(S(c));
+        return answered_status(S(c), "fmi2GetRealStatus", value);
+    }
+    FORWARD(c, real_fmi2GetRealStatus(S(c)->inner, kind, value));
+}
+fmi2Status shim_get_boolean_status(void *c, const fmi2StatusKind kind, fmi2Boolean *value)
+{
+    if (FAST(c) && kind == fmi2Terminated) {
+        if (value) *value = state_of(S(c)) == STATE_STEP_FAILED ? fmi2True : fmi2False;
+        return answered_status(S(c), "fmi2GetBooleanStatus", value);
+    }
+    FORWARD(c, real_fmi2GetBooleanStatus(S(c)->inner, kind, value));
+}
 
 /* ---- for the FMI 3.0 function table (shim.h) -------------------------------------------------------------- */
 int shim_state(void *c) { return c ? state_of(S(c)) : STATE_ERROR; }

@@ -19,10 +19,10 @@
 #define SHIM_INTERNAL __attribute__((visibility("hidden")))
 
 /* the model's life-cycle states (fmi/slave.py MODES): FMI 2.0's, onto which the FMI 3.0 table maps its own */
-enum { SHIM_INSTANTIATED, SHIM_INITIALIZATION, SHIM_STEP_COMPLETE, SHIM_ERROR, SHIM_TERMINATED };
+enum { SHIM_INSTANTIATED, SHIM_INITIALIZATION, SHIM_STEP_COMPLETE, SHIM_ERROR, SHIM_TERMINATED, SHIM_STEP_FAILED };
 #define SHIM_IN(state) (1 << (state))
 #define SHIM_IN_ANY (SHIM_IN(SHIM_INSTANTIATED) | SHIM_IN(SHIM_INITIALIZATION) | SHIM_IN(SHIM_STEP_COMPLETE) |   \
-                     SHIM_IN(SHIM_ERROR) | SHIM_IN(SHIM_TERMINATED))
+                     SHIM_IN(SHIM_ERROR) | SHIM_IN(SHIM_TERMINATED) | SHIM_IN(SHIM_STEP_FAILED))
 
 /* ---- instances and their life cycle ---- */
 /* resourceLocation: a "file:" URI (FMI 2.0's, percent-decoded here) or a plain path (FMI 3.0's resourcePath) */
