@@ -19,28 +19,29 @@ OK, DISCARD, ERROR = FMI2_OK, FMI2_DISCARD, FMI2_ERROR
 NATIVE = ROOT / "supercav_cosim" / "fmi" / "native"
 
 
+def _call(name, *args):
+    """The FMU's own function ``name`` with ``args`` on an instance of either version, its status returned (fmpy's
+    wrappers raise)."""
+    def call(inst):
+        return getattr(inst.fmu.dll, name)(inst.fmu.component, *args)
+    call.__name__ = name
+    return staticmethod(call)
+
+
 class Life2:
     """FMI 2.0's life-cycle calls on an :class:`~fmi_helpers.Instance`, each returning its status."""
 
     version = 2
     open = staticmethod(Instance)
+    setup = _call("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
+    enter = _call("fmi2EnterInitializationMode")
+    exit = _call("fmi2ExitInitializationMode")
+    terminate = _call("fmi2Terminate")
+    reset = _call("fmi2Reset")
 
     @staticmethod
     def raw(inst, name, *args):
-        """The FMU's own function, its status returned (fmpy's wrappers raise)."""
         return getattr(inst.fmu.dll, name)(inst.fmu.component, *args)
-
-    @classmethod
-    def setup(cls, inst):
-        return cls.raw(inst, "fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
-
-    @classmethod
-    def enter(cls, inst):
-        return cls.raw(inst, "fmi2EnterInitializationMode")
-
-    @classmethod
-    def exit(cls, inst):
-        return cls.raw(inst, "fmi2ExitInitializationMode")
 
     @classmethod
     def in_step(cls, inst):
@@ -65,14 +66,6 @@ class Life2:
     def step(cls, inst, t=0.0, h=1e-3):
         return cls.raw(inst, "fmi2DoStep", ctypes.c_double(t), ctypes.c_double(h), 1)
 
-    @classmethod
-    def terminate(cls, inst):
-        return cls.raw(inst, "fmi2Terminate")
-
-    @classmethod
-    def reset(cls, inst):
-        return cls.raw(inst, "fmi2Reset")
-
 
 def _vr_args(i, name="time"):
     return (ctypes.c_uint * 1)(i.vr[name]), ctypes.c_size_t(1), (ctypes.c_double * 1)(), ctypes.c_size_t(1)
@@ -83,14 +76,10 @@ class Life3:
 
     version = 3
     open = staticmethod(Instance3)
-
-    @staticmethod
-    def enter(inst):
-        return inst.raw("fmi3EnterInitializationMode", False, 0.0, 0.0, False, 0.0)
-
-    @staticmethod
-    def exit(inst):
-        return inst.raw("fmi3ExitInitializationMode")
+    enter = _call("fmi3EnterInitializationMode", False, 0.0, 0.0, False, 0.0)
+    exit = _call("fmi3ExitInitializationMode")
+    terminate = _call("fmi3Terminate")
+    reset = _call("fmi3Reset")
 
     @staticmethod
     def in_step(inst):
@@ -114,14 +103,6 @@ class Life3:
     @staticmethod
     def step(inst, t=0.0, h=1e-3):
         return inst.step(t, h)[0]
-
-    @staticmethod
-    def terminate(inst):
-        return inst.raw("fmi3Terminate")
-
-    @staticmethod
-    def reset(inst):
-        return inst.raw("fmi3Reset")
 
 
 LIFE = {2: Life2, 3: Life3}
