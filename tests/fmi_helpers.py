@@ -58,11 +58,17 @@ class Instance:
     def get(self, *names):
         return self.fmu.getReal([self.vr[n] for n in names])
 
-    def initialize(self, start=0.0, **params):
+    def enter_initialization(self, start=0.0):
         self.fmu.setupExperiment(startTime=start)
         self.fmu.enterInitializationMode()
-        self.set(**params)
+
+    def exit_initialization(self):
         self.fmu.exitInitializationMode()
+
+    def initialize(self, start=0.0, **params):
+        self.enter_initialization(start)
+        self.set(**params)
+        self.exit_initialization()
 
     def errors(self):
         return [m for s, c, m in self.log if s >= FMI2_ERROR]
@@ -127,10 +133,16 @@ class Instance3:
             else:
                 self.fmu.setFloat64(vr, [float(v)])
 
-    def initialize(self, **params):
-        self.fmu.enterInitializationMode(startTime=0.0)
-        self.set(**params)
+    def enter_initialization(self, start=0.0):
+        self.fmu.enterInitializationMode(startTime=start)
+
+    def exit_initialization(self):
         self.fmu.exitInitializationMode()
+
+    def initialize(self, **params):
+        self.enter_initialization()
+        self.set(**params)
+        self.exit_initialization()
 
     def get(self, *names):
         return self.fmu.getFloat64([self.vr[n] for n in names])
@@ -170,6 +182,11 @@ class Instance3:
         self.fmu.freeInstance()
         if self.own_dir:
             shutil.rmtree(self.dir, ignore_errors=True)
+
+
+#: each FMI version's instance, and the modelDescription's name of a Real variable's type
+INSTANCE = {2: Instance, 3: Instance3}
+REAL = {2: "Real", 3: "Float64"}
 
 
 #: the C hosts' sources (tests/c_host/)

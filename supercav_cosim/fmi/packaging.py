@@ -71,7 +71,7 @@ def vendored_files() -> list[tuple[Path, str]]:
 
 
 #: extra compiler flags for the native shim, and another compiler than gcc, from the environment: the
-#: sanitizer tests build FMUs with ``-fsanitize=address,undefined`` (tests/test_sanitizers.py), the fuzzer with
+#: sanitizer tests build FMUs with ``-fsanitize=address,undefined`` (tests/fmi/test_sanitizers.py), the fuzzer with
 #: clang and its coverage (tests/fuzz/run.sh); part of the source hash, so such a build is another build
 #: (another GUID)
 SHIM_CFLAGS_VARIABLE, SHIM_CC_VARIABLE = "SUPERCAV_SHIM_CFLAGS", "SUPERCAV_SHIM_CC"

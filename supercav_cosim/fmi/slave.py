@@ -59,17 +59,18 @@ TIME_RELATIVE_TOLERANCE = 1e-9
 #: the platform folders of the FMU's runtime: FMI 2.0's, FMI 3.0's (fmi/packaging.py builds into them)
 PLATFORMS = ("linux64", "x86_64-linux")
 #: the instance's modes, by the code stored in the buffer's mode slot: the FMI states of the shim's state machine
-#: (fmi/native/shim.h SHIM_*, in this order; tests/test_fmus.py checks it).  "error": the model failed; only
-#: gets, FMU state, reset and free are then legal.  "step_failed" (FMI 2.0's stepFailed): fmi2DoStep returned
-#: fmi2Discard because the model cannot go on (a vehicle outside its envelope), fmi2GetBooleanStatus(fmi2Terminated)
-#: is true and fmi2GetRealStatus(fmi2LastSuccessfulTime) the time it stopped at; fmi2Terminate is legal too
+#: (fmi/native/shim.h SHIM_*, in this order; tests/fmi/test_fmi_state_machine.py checks it).  "error": the model
+#: failed; only gets, FMU state, reset and free are then legal.  "step_failed" (FMI 2.0's stepFailed): fmi2DoStep
+#: returned fmi2Discard because the model cannot go on (a vehicle outside its envelope),
+#: fmi2GetBooleanStatus(fmi2Terminated) is true and fmi2GetRealStatus(fmi2LastSuccessfulTime) the time it stopped
+#: at; fmi2Terminate is legal too
 MODES = ("instantiated", "initialization", "step", "error", "terminated", "step_failed")
 _GET_STATES = ("initialization", "step", "error", "terminated", "step_failed")
 _SET_STATES = ("instantiated", "initialization", "step")
 #: FMI 2.0's state table (as the Modelica Reference-FMUs' fmi2Functions.c): the modes in which each call is
 #: legal; fmi2Instantiate, fmi2FreeInstance and fmi2Reset are legal in every mode.  Declared here once:
-#: fmi/native/fmi2_functions.c's LEGAL_* masks are held to it by tests/test_fmus.py, and the property tests'
-#: oracle reads it (tests/test_fmi_call_sequences.py)
+#: fmi/native/fmi2_functions.c's LEGAL_* masks are held to it by tests/fmi/test_fmi_state_machine.py, and the
+#: property tests' oracle reads it (tests/fmi/test_fmi_call_sequences.py)
 FMI2_LEGAL = {
     "fmi2SetupExperiment": ("instantiated",),
     "fmi2EnterInitializationMode": ("instantiated",),

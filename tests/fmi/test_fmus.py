@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmi_helpers import BLOCKS, FMI_VERSIONS, MODELS, Instance, Instance3
+from fmi_helpers import BLOCKS, FMI_VERSIONS, INSTANCE, MODELS, REAL, Instance
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
@@ -209,57 +209,61 @@ def test_nan_input_in_a_c_host_is_an_error_that_is_logged(fmus_of, version, c_ho
 # ---------------------------------------------------------------------------------------------
 # Error paths, instances, reset, state
 # ---------------------------------------------------------------------------------------------
-def test_nan_input_is_fmi2_error_not_fatal(fmus):
-    p = Instance(fmus["SupercavitatingVehicle"])
+@pytest.mark.parametrize("version", FMI_VERSIONS)
+def test_nan_input_is_an_error_not_fatal(fmus_of, version):
+    p = INSTANCE[version](fmus_of[version]["SupercavitatingVehicle"])
     p.initialize()
     with pytest.raises(FMICallException) as e:
         p.set(delta_f=math.nan)
-    assert e.value.status == FMI2_ERROR
-    assert any("input delta_f = nan" in m for m in p.errors())
-    p.fmu.doStep(0.0, 0.01)  # still usable
+    assert e.value.status == FMI2_ERROR   # fmi3Error: the same code
+    assert p.errors() == ["input delta_f = nan: not finite; the previous value 0 is kept"]
+    p.do_step(0.0, 0.01)  # still usable
     assert all(math.isfinite(v) for v in p.get("z", "theta", "w", "q"))
     p.free()
 
 
+@pytest.mark.parametrize("version", FMI_VERSIONS)
 @pytest.mark.parametrize("model,name,value", [
     ("SupercavitatingVehicle", "sigma", -0.03), ("SupercavitatingVehicle", "V", math.inf),
+    ("SupercavitatingVehicle", "m", -1.0),
     ("AdaptiveFTCController", "kappa1_1", 0.0), ("AdaptiveFTCController", "nominal.L", -1.0),
     ("ActuatorFaultInjector", "fin.u_max", -0.1),
 ])
-def test_out_of_range_parameter_is_rejected_with_its_name(fmus, model, name, value):
-    inst = Instance(fmus[model])
-    inst.fmu.setupExperiment(startTime=0.0)
-    inst.fmu.enterInitializationMode()
+def test_out_of_range_parameter_is_rejected_with_its_name(fmus_of, version, model, name, value):
+    inst = INSTANCE[version](fmus_of[version][model])
+    inst.enter_initialization()
     with pytest.raises(FMICallException) as e:
         inst.set(**{name.replace(".", "__"): value})
     assert e.value.status == FMI2_ERROR
-    assert any(f"parameter {name} = " in m for m in inst.errors())
-    inst.fmu.exitInitializationMode()  # the bad value was not applied: defaults are valid
+    assert len(inst.errors()) == 1 and inst.errors()[0].startswith(f"parameter {name} = ")
+    assert inst.errors()[0].endswith("; value not applied")
+    inst.exit_initialization()  # the bad value was not applied: defaults are valid
     inst.free()
 
 
-def test_inconsistent_parameters_fail_initialisation_with_error(fmus):
-    p = Instance(fmus["SupercavitatingVehicle"])
-    p.fmu.setupExperiment(startTime=0.0)
-    p.fmu.enterInitializationMode()
+@pytest.mark.parametrize("version", FMI_VERSIONS)
+def test_inconsistent_parameters_fail_initialisation_with_error(fmus_of, version):
+    p = INSTANCE[version](fmus_of[version]["SupercavitatingVehicle"])
+    p.enter_initialization()
     p.set(R=0.2)  # in range on its own, wider than the cavity R_c = 0.0902 m
     with pytest.raises(FMICallException) as e:
-        p.fmu.exitInitializationMode()
+        p.exit_initialization()
     assert e.value.status == FMI2_ERROR
     assert any("parameter R = 0.2" in m and "cavity radius" in m for m in p.errors())
     with pytest.raises(FMICallException) as e:
-        p.fmu.doStep(0.0, 0.01)
+        p.do_step(0.0, 0.01)
     assert e.value.status == FMI2_ERROR
+    assert f"fmi{version}DoStep is not allowed in state error" in p.errors()[-1]
     p.free()  # the host can free the instance afterwards
 
 
-def test_fault_window_with_end_before_onset_fails_initialisation(fmus):
-    f = Instance(fmus["ActuatorFaultInjector"])
-    f.fmu.setupExperiment(startTime=0.0)
-    f.fmu.enterInitializationMode()
+@pytest.mark.parametrize("version", FMI_VERSIONS)
+def test_fault_window_with_end_before_onset_fails_initialisation(fmus_of, version):
+    f = INSTANCE[version](fmus_of[version]["ActuatorFaultInjector"])
+    f.enter_initialization()
     f.set(fin__bias__onset=5.0, fin__bias__end=4.0)
     with pytest.raises(FMICallException):
-        f.fmu.exitInitializationMode()
+        f.exit_initialization()
     assert any("fin.bias.end" in m for m in f.errors())
     f.free()
 
@@ -275,6 +279,7 @@ def test_logging_honours_set_debug_logging_and_categories(fmus):
     p.free()
 
 
+@pytest.mark.parametrize("version", FMI_VERSIONS)
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("t,h,expected", [
     (0.5, 0.01, "expected currentCommunicationPoint = 0.01 but was 0.5"),
@@ -285,20 +290,22 @@ def test_logging_honours_set_debug_logging_and_categories(fmus):
     (0.01, math.inf, "communicationStepSize must be finite and > 0 but was inf"),
     (math.nan, 0.01, "expected currentCommunicationPoint = 0.01 but was nan"),
 ])
-def test_do_step_at_another_time_or_with_a_bad_step_is_refused_with_both_numbers(fmus, model, t, h, expected):
-    """As the Modelica Reference-FMUs do: fmi2Error, a message with the numbers; the state is untouched, so
-    the right step still runs and gives what an uninterrupted run gives."""
-    inst, ref = Instance(fmus[model], "a"), Instance(fmus[model], "b")
+def test_do_step_at_another_time_or_with_a_bad_step_is_refused_with_both_numbers(fmus_of, version, model, t, h,
+                                                                                 expected):
+    """As the Modelica Reference-FMUs do: an error (fmi2Error, fmi3Error), a message with the numbers that names
+    the version's call; the state is untouched, so the right step still runs and gives what an uninterrupted run
+    gives."""
+    inst, ref = (INSTANCE[version](fmus_of[version][model], name) for name in ("a", "b"))
     for i in (inst, ref):
         i.initialize()
-        i.fmu.doStep(0.0, 0.01)
+        i.do_step(0.0, 0.01)
     with pytest.raises(FMICallException) as e:
-        inst.fmu.doStep(t, h)
+        inst.do_step(t, h)
     assert e.value.status == FMI2_ERROR
-    assert any(expected in m for m in inst.errors()), inst.errors()
-    outs = [v.name for v in inst.md.modelVariables if v.causality == "output" and v.type == "Real"]
-    inst.fmu.doStep(0.01, 0.01)
-    ref.fmu.doStep(0.01, 0.01)
+    assert any(expected in m and f"fmi{version}DoStep" in m for m in inst.errors()), inst.errors()
+    outs = [v.name for v in inst.md.modelVariables if v.causality == "output" and v.type == REAL[version]]
+    inst.do_step(0.01, 0.01)
+    ref.do_step(0.01, 0.01)
     assert inst.get(*outs) == ref.get(*outs)
     inst.free()
     ref.free()
@@ -482,10 +489,10 @@ def test_reset_returns_to_the_instantiated_state(fmus):
 def test_fmu_state_round_trip_restores_everything(fmus_of, version, model, inputs, params):
     """Both versions: the state got in memory and the one serialized (with the runtime's header) each bring back
     the C side's values, inputs included, and the run from there, bit for bit; an FMI 3.0 FMU's time too."""
-    inst = (Instance if version == 2 else Instance3)(fmus_of[version][model])
+    inst = INSTANCE[version](fmus_of[version][model])
     inst.initialize(**params)
     inst.set(**inputs)
-    real = "Real" if version == 2 else "Float64"
+    real = REAL[version]
     outs = [v.name for v in inst.md.modelVariables if v.causality == "output" and v.type == real]
     for k in range(10):
         inst.do_step(k * 0.005, 0.005)
@@ -520,7 +527,7 @@ def test_fmu_state_round_trip_restores_everything(fmus_of, version, model, input
 def test_every_real_start_value_reads_back_as_the_declared_double(fmus, model):
     """pythonfmu writes 16 significant digits: envelope.attack_angle_max = 0.17453292519943295 (10 deg) was
     0.1745329251994329 in modelDescription.xml, another double.  Found comparing with the FMI 3.0
-    description (tests/test_fmi3_description.py)."""
+    description (tests/fmi/test_fmi3_description.py)."""
     block = BLOCKS[model]
     declared = {s.name: s.default for s in block.PARAMETERS} | {s.name: s.start for s in block.INPUTS}
     md = read_model_description(str(fmus[model]))

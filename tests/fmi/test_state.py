@@ -170,6 +170,7 @@ def test_every_bad_state_is_refused_with_an_error_and_the_instance_is_unchanged(
         assert status == FMI2_ERROR, (name, status, inst.log)
         assert any(says in m for m in inst.errors()), (name, says, inst.errors())
         assert version == 2 or not any("fmi2" in m for m in inst.errors()), inst.errors()   # FMI 3.0's names
+        assert any(m.startswith(f"{DESERIALIZE[type(inst)]}: ") for m in inst.errors()), inst.errors()
         assert _serialized(inst) == before and inst.get(*outputs) == values, name
     assert len(refused) == 31
     # and the instance still steps as it did

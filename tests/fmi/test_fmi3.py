@@ -1,11 +1,10 @@
 """The FMI 3.0 co-simulation FMUs (``build --fmi 3``: fmi/native/fmi3_functions.c over the runtime of fmu_shim.c):
 complete (every FMI 3.0 function exported, nothing else of the standard), valid for FMPy, the same values as the
-FMI 2.0 FMUs, fault events with early return and event mode, FMU states with the serialized-state header, and the
+FMI 2.0 FMUs, fault events with early return and event mode, and the
 same loop through the project's master and through Ecos.
 
-The behaviours the two versions share are tested over both: the state machines in test_fmi_state_machine.py, no
-Python on the machine, threads and memory per instantiation in test_runtime.py, test_threads.py and
-test_hardening.py."""
+The behaviours the two versions share are tested over both, in the other files of tests/fmi/: the state machines,
+values, FMU states, instantiation, threads, and no Python on the machine."""
 import ctypes
 import re
 import zipfile
@@ -168,15 +167,12 @@ def test_event_mode_is_refused_to_an_instance_created_without_it(fmus3):
     inst.free()
 
 
-def test_bad_values_are_refused_with_fmi3_names(fmus3):
+def test_fmi3_s_own_value_checks_refuse_with_fmi3_names(fmus3):
+    """What FMI 3.0 adds to the value checks of both versions (tests/fmi/test_fmus.py): `time` and outputs cannot be
+    set, nValues must be the count of value references, and a value reference must be of the call's type."""
     inst = Instance3(fmus3["SupercavitatingVehicle"])
-    vr = (ctypes.c_uint * 1)(inst.vr["m"])
-    assert inst.raw("fmi3SetFloat64", vr, ctypes.c_size_t(1), (ctypes.c_double * 1)(-1.0), ctypes.c_size_t(1)) \
-        == FMI3_ERROR
-    assert any(m.startswith("parameter m = -1") for m in inst.errors()), inst.log
     inst.initialize()
-    for name, value, expected in (("delta_f", float("nan"), "input delta_f = nan: not finite"),
-                                  ("time", 1.0, "fmi3SetFloat64: time (value reference"),
+    for name, value, expected in (("time", 1.0, "fmi3SetFloat64: time (value reference"),
                                   ("z", 1.0, "output z cannot be set")):
         vr = (ctypes.c_uint * 1)(inst.vr[name])
         assert inst.raw("fmi3SetFloat64", vr, ctypes.c_size_t(1), (ctypes.c_double * 1)(value),
@@ -190,9 +186,6 @@ def test_bad_values_are_refused_with_fmi3_names(fmus3):
     assert inst.raw("fmi3GetInt32", vr, ctypes.c_size_t(1), (ctypes.c_int32 * 1)(), ctypes.c_size_t(1)) == FMI3_ERROR
     assert any("fmi3GetInt32: delta_f (value reference" in m and "not a Integer" in m for m in inst.errors()), \
         inst.log
-    # a step at another time than the FMU's
-    assert inst.step(1.0, 1e-3)[0] == FMI3_ERROR
-    assert any("fmi3DoStep: expected currentCommunicationPoint = 0.0 but was 1.0" in m for m in inst.errors())
     assert inst.step(0.0, 1e-3)[0] == FMI3_OK   # the refusals changed nothing
     inst.free()
 

@@ -194,7 +194,7 @@ UNSUPPORTED = {
 @pytest.mark.parametrize("version,function", [(v, f) for v in FMI_VERSIONS for f in sorted(UNSUPPORTED[v])])
 def test_a_call_of_what_the_fmu_does_not_have_is_an_error_with_a_message(fmus_of, version, function, model):
     """Refused and logged, naming the call; the instance goes on as it was (the bad step arguments:
-    tests/test_fmus.py)."""
+    tests/fmi/test_fmus.py)."""
     life = LIFE[version]
     inst = life.open(fmus_of[version][model])
     life.in_step(inst)
@@ -227,7 +227,7 @@ def test_after_a_model_failure_only_gets_state_reset_and_free_are_allowed(fmus_o
 def _step_on_flat_out(life, path, fin: float, h: float):
     """The plant FMU from rest with the fin at ``fin`` rad, stepped by h until a step does not return OK: (the
     steps that returned OK, that step's status, whether the FMU asks to terminate, the time it says it stopped
-    at, the discard messages it logged, the status of one more step, of fmi2/3Terminate)."""
+    at, the discard messages it logged, the status of one more step, of fmi2/3Terminate, the state it shows)."""
     inst = life.open(path)
     inst.fmu.setDebugLogging(True, ["logStatusDiscard"])
     if life.version == 2:
@@ -249,9 +249,10 @@ def _step_on_flat_out(life, path, fin: float, h: float):
         assert not asks   # a step that completes does not ask to terminate
         k += 1
         status, asks, when = step(k * h)
+    held = inst.get("z", "theta", "w", "q")   # gets are still legal: the state before the discarded step
     again = step((k + 1) * h)[0]
     discards = [m for s, c, m in inst.log if s == DISCARD and c == "logStatusDiscard"]
-    result = k, status, asks, when, discards, again, life.terminate(inst)
+    result = k, status, asks, when, discards, again, life.terminate(inst), held
     inst.free()
     return result
 
@@ -263,17 +264,19 @@ def test_a_vehicle_leaving_the_envelope_discards_the_step_and_asks_to_terminate(
     terminateSimulation) and says when it stopped (fmi2LastSuccessfulTime; lastSuccessfulTime): in the same
     step, at the same time and for the same reason as the library's plant (rk4_step_in_envelope, an independent
     path), the reason logged with status discard in the category logStatusDiscard.  Then only fmi2Terminate /
-    fmi3Terminate (and the gets, reset, free) is left: another step is refused."""
+    fmi3Terminate (and the gets, which show the state before that step, reset, free) is left: another step is
+    refused."""
     fin, h, x, t, steps = 0.8, 0.01, (0.0, 0.0, 0.0, 0.0), 0.0, 0   # the tail through the wall at 0.18 s
     with pytest.raises(EnvelopeError) as left:
         while steps < 10_000:
             x = rk4_step_in_envelope(x, fin, 0.0, t, h, 2, VehicleParams(), "paper", Envelope())
             steps += 1
             t = steps * h
-    k, status, asks, when, discards, again, terminated = _step_on_flat_out(
+    k, status, asks, when, discards, again, terminated, held = _step_on_flat_out(
         LIFE[version], fmus_of[version]["SupercavitatingVehicle"], fin, h)
     assert 0 < k == steps and status == DISCARD and asks
     assert when == left.value.time and discards == [left.value.reason]
+    assert held == list(x)   # the outputs stay those of the last step that completed
     assert again == ERROR and terminated == OK
 
 
