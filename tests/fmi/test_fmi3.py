@@ -1,7 +1,7 @@
 """The FMI 3.0 co-simulation FMUs (``build --fmi 3``: fmi/native/fmi3_functions.c over the runtime of fmu_shim.c):
 complete (every FMI 3.0 function exported, nothing else of the standard), valid for FMPy, the same values as the
-FMI 2.0 FMUs, fault events with early return and event mode, and the
-same loop through the project's master and through Ecos.
+FMI 2.0 FMUs, fault events with early return and event mode, and the same loop through the project's master and
+through Ecos.
 
 The behaviours the two versions share are tested over both, in the other files of tests/fmi/: the state machines,
 values, FMU states, instantiation, threads, and no Python on the machine."""
@@ -56,7 +56,7 @@ def test_the_description_is_valid_and_honest(fmus, fmus3, model):
     # event mode and early return where the block has fault windows: the actuator and sensor blocks
     events = model in ("ActuatorFaultInjector", "SensorFaultInjector")
     assert cs.hasEventMode == cs.mightReturnEarlyFromDoStep == has_fault_windows(BLOCKS[model]) == events
-    assert md3.guid != md2.guid   # another FMU: its state is refused by the FMI 2.0 one (test below)
+    assert md3.guid != md2.guid   # another FMU: its twin's state is refused (tests/fmi/test_state.py)
     vrs = [v.valueReference for v in md3.modelVariables]
     assert len(set(vrs)) == len(vrs)
 
