@@ -19,7 +19,7 @@ from supercav_cosim.build import write_system_files
 from supercav_cosim.cosim.master import run_system
 from supercav_cosim.cosim.ssp import read_ssp, validate_ssd
 from supercav_cosim.fmi.packaging import build_fmu
-from supercav_cosim.loop import simulate
+from supercav_cosim.loop import Diverged, simulate
 from supercav_cosim.loop_description import LOOP
 from supercav_cosim.scenario import load_scenario
 
@@ -190,6 +190,32 @@ def test_a_user_built_plant_in_the_ssp_still_runs_in_libcosim(system_dir, tmp_pa
     ours = simulate(load_scenario(FAULTS, ["simulation.stop=1.0"]), "ftc", "cosim", coupling="jacobi",
                     fmu_dir=system_dir)
     assert abs(ours["plant.z"][-1] - ref["plant.z"][-1]) > 1e-3  # the user's plant really is another one
+
+
+def test_libcosim_stops_a_diverging_loop_at_the_step_the_plant_discards(fmus, tmp_path, capfd):
+    """The paper's gains with 25 deg limits lose the vehicle in the first 0.04 s.  The plant's step that leaves
+    the envelope returns fmi2Discard and asks to terminate (tests/fmi/test_fmi_state_machine.py); libcosim stops
+    there: its last completed step ends where the project's master's rows end, and it shows the reason the plant
+    logged with status discard (libcosim turns the FMUs' debug logging on)."""
+    import shutil
+    for fmu in fmus.values():
+        shutil.copy(fmu, tmp_path)
+    scenario = tmp_path / "diverging.toml"
+    scenario.write_text(FAULTS.read_text() + "\n[actuators.fin]\nu_max = 0.4363\n[actuators.cavitator]\n"
+                        "u_max = 0.4363\n")
+    write_system_files(tmp_path, scenario, "ftc")
+    with pytest.raises(Diverged) as ours:
+        simulate(load_scenario(scenario), "ftc", "cosim", coupling="jacobi", fmu_dir=tmp_path)
+    from libcosimpy.CosimExecution import CosimExecution
+    execution = CosimExecution.from_ssp_file(str(tmp_path / "SupercavLoop.ssp"))
+    steps = 0
+    while steps < 1000 and execution.step():
+        steps += 1
+    assert 0 < steps < 1000
+    assert execution.status().current_time * 1e-9 == pytest.approx(ours.value.trajectory.time[-1], abs=1e-12)
+    assert ours.value.time == pytest.approx((steps + 1) * H, abs=1e-12)
+    logged = capfd.readouterr()
+    assert f"category=logStatusDiscard] {ours.value.reason}" in logged.out + logged.err
 
 
 def test_build_cli_writes_the_system_files_for_a_chosen_scenario(tmp_path):
