@@ -17,6 +17,8 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from .model.trim import LOCKABLE, Trim, level_trim, level_trims, linearised
 from .scenario import ScenarioError, load_scenario
 
@@ -66,7 +68,6 @@ def recoverable(scenario, trim: Trim, start: tuple[float, float, float], free_ra
     scenario's plant; the rate limit only makes it harder).  On the upper wall with the fin at 8-22 deg the pitch
     diverges at 31-50 /s, and from level flight lambda |xi_0| is 1.5-2.8 times |beta| du_max with the cavitator's
     whole 15 deg (docs/MODEL.md)."""
-    import numpy as np
     plant = scenario.config("plant")
     a4, b4 = linearised(1, trim.delta_f, trim.theta, trim.w, trim.delta_c, plant.vehicle, plant.planing_model)
     lam, right = np.linalg.eig(np.array(a4))
@@ -116,7 +117,6 @@ TABLE_HEAD = ["| locked | angle [deg] | feasible | theta [deg] | free deflection
 def growth_rate(scenario, trim: Trim, locked: str) -> float:
     """The largest real part of the eigenvalues of the linearisation at ``trim`` with both deflections fixed
     (:func:`~.model.trim.linearised`, the scenario's plant), 1/s: > 0, the trim diverges unless a law holds it."""
-    import numpy as np
     plant = scenario.config("plant")
     free, angle, u = (1, trim.delta_f, trim.delta_c) if locked == "fin" else (0, trim.delta_c, trim.delta_f)
     a4, _ = linearised(free, angle, trim.theta, trim.w, u, plant.vehicle, plant.planing_model)

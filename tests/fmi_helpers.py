@@ -23,8 +23,48 @@ FMI_VERSIONS = (2, 3)
 FMI3_OK, FMI3_WARNING, FMI3_DISCARD, FMI3_ERROR, FMI3_FATAL = range(5)
 
 
-class Instance:
+class _Adapter:
+    """What a test of either FMI version calls the same way: the FMU's own function, the errors logged, a step, the
+    FMU state, free.  Each version's class names fmpy's FMU-state methods (:attr:`STATE_CALLS`)."""
+
+    #: fmpy's get, set, free, serialize and deserialize of an FMU state
+    STATE_CALLS: tuple[str, str, str, str, str]
+
+    def raw(self, function, *args):
+        """The FMU's own function, its status returned (fmpy's wrappers raise)."""
+        return getattr(self.fmu.dll, function)(self.fmu.component, *args)
+
+    def errors(self):
+        return [m for s, _, m in self.log if s >= FMI2_ERROR]   # fmi3Error has fmi2Error's code
+
+    def do_step(self, t, h):
+        self.fmu.doStep(t, h)
+
+    def get_state(self):
+        return getattr(self.fmu, self.STATE_CALLS[0])()
+
+    def set_state(self, state):
+        getattr(self.fmu, self.STATE_CALLS[1])(state)
+
+    def free_state(self, state):
+        getattr(self.fmu, self.STATE_CALLS[2])(state)
+
+    def serialize(self, state) -> bytes:
+        return bytes(getattr(self.fmu, self.STATE_CALLS[3])(state))
+
+    def deserialize(self, data: bytes):
+        return getattr(self.fmu, self.STATE_CALLS[4])(data)
+
+    def free(self):
+        self.fmu.freeInstance()
+        if self.own_dir:
+            shutil.rmtree(self.dir, ignore_errors=True)
+
+
+class Instance(_Adapter):
     """One instance of an FMU; ``log`` collects (status, category, message) of every logger call."""
+
+    STATE_CALLS = ("getFMUstate", "setFMUstate", "freeFMUstate", "serializeFMUstate", "deSerializeFMUstate")
 
     def __init__(self, path, name="instance", unzip_dir=None, logging_on=False):
         self.md = read_model_description(str(path))
@@ -70,36 +110,12 @@ class Instance:
         self.set(**params)
         self.exit_initialization()
 
-    def errors(self):
-        return [m for s, c, m in self.log if s >= FMI2_ERROR]
-
-    # the calls a test of both versions makes, as :class:`Instance3` names them
-    def do_step(self, t, h):
-        self.fmu.doStep(t, h)
-
-    def get_state(self):
-        return self.fmu.getFMUstate()
-
-    def set_state(self, state):
-        self.fmu.setFMUstate(state)
-
-    def free_state(self, state):
-        self.fmu.freeFMUstate(state)
-
-    def serialize(self, state) -> bytes:
-        return bytes(self.fmu.serializeFMUstate(state))
-
-    def deserialize(self, data: bytes):
-        return self.fmu.deSerializeFMUstate(data)
-
-    def free(self):
-        self.fmu.freeInstance()
-        if self.own_dir:
-            shutil.rmtree(self.dir, ignore_errors=True)
 
 
-class Instance3:
+class Instance3(_Adapter):
     """One instance of an FMI 3.0 FMU through FMPy's FMU3Slave; ``log`` collects (status, category, message)."""
+
+    STATE_CALLS = ("getFMUState", "setFMUState", "freeFMUState", "serializeFMUState", "deserializeFMUState")
 
     def __init__(self, path, name="instance", event_mode=False, early_return=False, unzip_dir=None):
         self.md = read_model_description(str(path))
@@ -115,13 +131,6 @@ class Instance3:
 
         self.fmu.instantiate(eventModeUsed=event_mode, earlyReturnAllowed=early_return, logMessage=record)
         self.c = self.fmu.component
-
-    def raw(self, function, *args):
-        """The FMU's own function, its status returned (fmpy's wrappers raise)."""
-        return getattr(self.fmu.dll, function)(self.c, *args)
-
-    def errors(self):
-        return [m for s, _, m in self.log if s >= FMI3_ERROR]
 
     def set(self, **values):
         for name, v in values.items():
@@ -147,24 +156,6 @@ class Instance3:
     def get(self, *names):
         return self.fmu.getFloat64([self.vr[n] for n in names])
 
-    def do_step(self, t, h):
-        self.fmu.doStep(t, h)
-
-    def get_state(self):
-        return self.fmu.getFMUState()
-
-    def set_state(self, state):
-        self.fmu.setFMUState(state)
-
-    def free_state(self, state):
-        self.fmu.freeFMUState(state)
-
-    def serialize(self, state) -> bytes:
-        return bytes(self.fmu.serializeFMUState(state))
-
-    def deserialize(self, data: bytes):
-        return self.fmu.deserializeFMUState(data)
-
     def get_status(self, name):
         """(status, value) of the Float64 ``name``."""
         v = (ctypes.c_double * 1)()
@@ -177,11 +168,6 @@ class Instance3:
         status = self.raw("fmi3DoStep", ctypes.c_double(t), ctypes.c_double(h), ctypes.c_bool(True),
                           *map(ctypes.byref, flags), ctypes.byref(last))
         return (status, *(f.value for f in flags), last.value)
-
-    def free(self):
-        self.fmu.freeInstance()
-        if self.own_dir:
-            shutil.rmtree(self.dir, ignore_errors=True)
 
 
 #: each FMI version's instance, and the modelDescription's name of a Real variable's type

@@ -20,10 +20,10 @@ NATIVE = ROOT / "supercav_cosim" / "fmi" / "native"
 
 
 def _call(name, *args):
-    """The FMU's own function ``name`` with ``args`` on an instance of either version, its status returned (fmpy's
-    wrappers raise)."""
+    """The FMU's own function ``name`` with ``args`` on an instance of either version, its status returned
+    (:meth:`~fmi_helpers.Instance.raw`)."""
     def call(inst):
-        return getattr(inst.fmu.dll, name)(inst.fmu.component, *args)
+        return inst.raw(name, *args)
     call.__name__ = name
     return staticmethod(call)
 
@@ -39,10 +39,6 @@ class Life2:
     terminate = _call("fmi2Terminate")
     reset = _call("fmi2Reset")
 
-    @staticmethod
-    def raw(inst, name, *args):
-        return getattr(inst.fmu.dll, name)(inst.fmu.component, *args)
-
     @classmethod
     def in_step(cls, inst):
         assert (cls.setup(inst), cls.enter(inst), cls.exit(inst)) == (OK,) * 3
@@ -52,19 +48,19 @@ class Life2:
         cls.in_step(inst)
         assert cls.terminate(inst) == OK
 
-    @classmethod
-    def get(cls, inst):
+    @staticmethod
+    def get(inst):
         name = next(v.name for v in inst.md.modelVariables if v.causality == "output" and v.type == "Real")
-        return cls.raw(inst, "fmi2GetReal", (ctypes.c_uint * 1)(inst.vr[name]), 1, (ctypes.c_double * 1)())
+        return inst.raw("fmi2GetReal", (ctypes.c_uint * 1)(inst.vr[name]), 1, (ctypes.c_double * 1)())
 
-    @classmethod
-    def set_input(cls, inst):
+    @staticmethod
+    def set_input(inst):
         name = next(v.name for v in inst.md.modelVariables if v.causality == "input")
-        return cls.raw(inst, "fmi2SetReal", (ctypes.c_uint * 1)(inst.vr[name]), 1, (ctypes.c_double * 1)(0.1))
+        return inst.raw("fmi2SetReal", (ctypes.c_uint * 1)(inst.vr[name]), 1, (ctypes.c_double * 1)(0.1))
 
-    @classmethod
-    def step(cls, inst, t=0.0, h=1e-3):
-        return cls.raw(inst, "fmi2DoStep", ctypes.c_double(t), ctypes.c_double(h), 1)
+    @staticmethod
+    def step(inst, t=0.0, h=1e-3):
+        return inst.raw("fmi2DoStep", ctypes.c_double(t), ctypes.c_double(h), 1)
 
 
 def _vr_args(i, name="time"):
@@ -235,8 +231,8 @@ def _step_on_flat_out(life, path, fin: float, h: float):
 
         def step(t):
             status = life.step(inst, t, h)
-            life.raw(inst, "fmi2GetBooleanStatus", 3, ctypes.byref(terminated))   # fmi2Terminated
-            life.raw(inst, "fmi2GetRealStatus", 2, ctypes.byref(last))           # fmi2LastSuccessfulTime
+            inst.raw("fmi2GetBooleanStatus", 3, ctypes.byref(terminated))   # fmi2Terminated
+            inst.raw("fmi2GetRealStatus", 2, ctypes.byref(last))           # fmi2LastSuccessfulTime
             return status, bool(terminated.value), last.value
     else:
         def step(t):

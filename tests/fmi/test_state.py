@@ -62,7 +62,7 @@ def _deserialize(inst, data: bytes):
     state = ctypes.c_void_p()
     byte = ctypes.c_char if isinstance(inst, Instance) else ctypes.c_uint8   # fmi2Byte, fmi3Byte
     buf = (byte * max(1, len(data))).from_buffer_copy(data or b"\0")
-    status = getattr(inst.fmu.dll, DESERIALIZE[type(inst)])(inst.fmu.component, buf, len(data), ctypes.byref(state))
+    status = inst.raw(DESERIALIZE[type(inst)], buf, len(data), ctypes.byref(state))
     return status, state
 
 
