@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from supercav_cosim.loop import simulate
+from supercav_cosim.loop import Diverged, simulate
+from supercav_cosim.model import blocks
 from supercav_cosim.model.active import ActiveConfig, Monitor, monitor_update, reconfiguration
 from supercav_cosim.model.linalg import care
 from supercav_cosim.model.nominal import NominalModel
@@ -154,6 +155,28 @@ def test_a_locked_cavitator_is_isolated_and_the_fin_holds_the_depth():
     assert 9.0 < isolated <= 9.05
     assert np.abs(run["plant.z"] + 1.0)[t >= 12.0].max() < 0.05
 
+
+
+def test_the_cavitator_jump_ftc_active_loses_can_be_flown_through(monkeypatch):
+    """The cavitator locked at -9 deg from 9 s (lock_in_place; 7.9 deg reach the vehicle at Gamma_g = 0.88, a jump
+    of 7.2 deg in one sample): ftc_active puts the tail through the upper wall 0.09 s after the onset.  A way
+    through exists (docs/MODEL.md, "What it cannot do"): the fin commanded to 12.5 deg over the lock's first
+    30 ms, open loop from the onset, and ftc_active from then on holds the depth.  So the campaign counts this
+    lock feasible rightly, and the law, not the physics, loses it."""
+    lock = ["faults.cavitator.stuck.enabled=true", "faults.cavitator.stuck.hold=false",
+            "faults.cavitator.stuck.angle=-0.1571", "faults.cavitator.stuck.onset=9.0"]
+    with pytest.raises(Diverged, match="immersion"):
+        _law_runs(lock, laws=("ftc_active",))
+    law_outputs = blocks.ControllerBlock.outputs
+
+    def fin_held_over_the_first_30_ms(self, inputs, t):
+        out = law_outputs(self, inputs, t)
+        return (math.radians(12.5),) + out[1:] if 9.0 <= t < 9.03 - 1e-9 else out
+
+    monkeypatch.setattr(blocks.ControllerBlock, "outputs", fin_held_over_the_first_30_ms)
+    run = _law_runs(lock, laws=("ftc_active",))["ftc_active"]
+    assert run["controller.cavitator_locked"][run.time >= 9.03].all()
+    assert np.abs(run["plant.z"] + 1.0)[run.time >= 12.0].max() < 0.005
 
 
 def test_one_depth_integral_for_both_walls_centres_the_bounce():

@@ -250,3 +250,17 @@ def test_a_case_that_succeeds_on_resume_drops_its_earlier_error_file(tmp_path):
     assert run_campaign(c, out, workers=1, engine="monolithic") == (1, 0)
     assert (out / "cases" / cid / "metrics.json").is_file()
     assert not stale.exists()
+
+
+SHIPPED_RESULTS = sorted(p.parent for p in (ROOT / "docs" / "campaigns").glob("*/cases.csv"))
+
+
+@pytest.mark.parametrize("shipped", SHIPPED_RESULTS, ids=lambda p: p.name)
+def test_each_shipped_summary_is_the_one_its_cases_give(shipped, tmp_path):
+    """docs/campaigns/<name>/summary.md is what `--summary` writes from the cases.csv beside it, so a change to the
+    summary's code or templates is not left out of the curated results (lock_in_place's once kept an older
+    wording of its feasibility reading)."""
+    from supercav_cosim.campaign_summary import summarise
+    (tmp_path / "cases.csv").write_bytes((shipped / "cases.csv").read_bytes())
+    written = summarise(tmp_path, load_campaign(ROOT / "scenarios" / "campaigns" / f"{shipped.name}.toml"))
+    assert written.read_text(encoding="utf-8") == (shipped / "summary.md").read_text(encoding="utf-8")
