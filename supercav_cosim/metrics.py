@@ -159,12 +159,11 @@ def _locks(traj: Trajectory, scenario: Scenario, law: str) -> dict:
         # the row of the onset; a run that ended before it gives its last row (the lock it would have met)
         k = min(int(np.searchsorted(t, w.onset - 1e-9)), len(t) - 1)
         angle = float(traj[f"faults.delta_{letter}_pos"][k])
-        delivered = traj[f"faults.delta_{letter}"]
-        reaching = delivered[in_window] if in_window.any() else delivered[k:k + 1]
+        rows = np.nonzero(in_window)[0] if in_window.any() else np.array([k])  # the lock's rows
+        reaching = traj[f"faults.delta_{letter}"][rows]
         at_onset, low, high = float(reaching[0]), float(np.min(reaching)), float(np.max(reaching))
         other = faults.cavitator if actuator == "fin" else faults.fin
-        feasible = _holdable_through(traj, scenario, actuator, other.u_max, np.nonzero(in_window)[0] if
-                                     in_window.any() else np.array([k]))
+        feasible = _holdable_through(traj, scenario, actuator, other.u_max, rows)
         detected = _first_at_or_after(t, (traj[f"controller.{actuator}_residual"] > threshold) & in_window, w.onset)
         isolated = _first_at_or_after(t, locked & in_window, w.onset)
         released = (_first_at_or_after(t, ~locked, w.end) if w.end < scenario.stop and isolated is not None

@@ -59,6 +59,14 @@ def lock_is_feasible(scenario, locked: str, angle: float, free_range: tuple[floa
     return False
 
 
+def trim_linearisation(scenario, trim: Trim, locked: str):
+    """(A, b) of the scenario's plant at ``trim`` with ``locked`` held at its deflection there, b the free
+    actuator's column (:func:`~.model.trim.linearised`)."""
+    plant = scenario.config("plant")
+    free, angle, u = (1, trim.delta_f, trim.delta_c) if locked == "fin" else (0, trim.delta_c, trim.delta_f)
+    return linearised(free, angle, trim.theta, trim.w, u, plant.vehicle, plant.planing_model)
+
+
 def recoverable(scenario, trim: Trim, start: tuple[float, float, float], free_range: tuple[float, float]) -> bool:
     """With the fin locked, whether each diverging mode of the trim can be brought back from the flight ``start``
     (theta, w, q) with the cavitator in ``free_range``: nothing but the cavitator's force acts on the pitch then
@@ -68,8 +76,7 @@ def recoverable(scenario, trim: Trim, start: tuple[float, float, float], free_ra
     scenario's plant; the rate limit only makes it harder).  On the upper wall with the fin at 8-22 deg the pitch
     diverges at 31-50 /s, and from level flight lambda |xi_0| is 1.5-2.8 times |beta| du_max with the cavitator's
     whole 15 deg (docs/MODEL.md)."""
-    plant = scenario.config("plant")
-    a4, b4 = linearised(1, trim.delta_f, trim.theta, trim.w, trim.delta_c, plant.vehicle, plant.planing_model)
+    a4, b4 = trim_linearisation(scenario, trim, "fin")
     lam, right = np.linalg.eig(np.array(a4))
     left = np.linalg.inv(right)
     dx = np.array([0.0, start[0] - trim.theta, start[1] - trim.w, start[2]])
@@ -116,10 +123,8 @@ TABLE_HEAD = ["| locked | angle [deg] | feasible | theta [deg] | free deflection
 
 def growth_rate(scenario, trim: Trim, locked: str) -> float:
     """The largest real part of the eigenvalues of the linearisation at ``trim`` with both deflections fixed
-    (:func:`~.model.trim.linearised`, the scenario's plant), 1/s: > 0, the trim diverges unless a law holds it."""
-    plant = scenario.config("plant")
-    free, angle, u = (1, trim.delta_f, trim.delta_c) if locked == "fin" else (0, trim.delta_c, trim.delta_f)
-    a4, _ = linearised(free, angle, trim.theta, trim.w, u, plant.vehicle, plant.planing_model)
+    (:func:`trim_linearisation`), 1/s: > 0, the trim diverges unless a law holds it."""
+    a4, _ = trim_linearisation(scenario, trim, locked)
     return float(max(np.linalg.eigvals(np.array(a4)).real))
 
 

@@ -107,10 +107,7 @@ class _Instance:
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=comp.name)
 
         def log(env, instance, status, category, message):
-            if status >= FMI2_DISCARD:
-                messages.append(f"{instance.decode()}: {message.decode()}")
-            if status == FMI2_DISCARD:
-                self.discard_message = message.decode()
+            self._logged(messages, instance.decode(), status, message)
 
         self._logger = fmi2CallbackLoggerTYPE(log)
         cb = fmi2CallbackFunctions()
@@ -127,6 +124,15 @@ class _Instance:
     DISCARD_CATEGORY = "logStatusDiscard"
     #: the message an FMU logged with status discard, last (why it cannot go on), or None
     discard_message: str | None = None
+
+    def _logged(self, messages: list, name: str, status: int, message: bytes) -> None:
+        """A message the FMU logged: kept in ``messages`` from status discard up, and a discard's text, why it
+        cannot go on, as :attr:`discard_message`."""
+        if status >= FMI2_DISCARD:
+            text = message.decode()
+            messages.append(f"{name}: {text}")
+            if status == FMI2_DISCARD:
+                self.discard_message = text
 
     def _ask_for_discard_messages(self) -> None:
         """Debug logging on for :data:`DISCARD_CATEGORY` when the FMU declares it: FMI 2.0 and 3.0 log a discard
@@ -319,10 +325,7 @@ class _Instance3(_Instance):
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=comp.name)
 
         def log(env, status, category, message):
-            if status >= FMI2_DISCARD:   # fmi3Discard: the same codes
-                messages.append(f"{comp.name}: {message.decode()}")
-            if status == FMI2_DISCARD:
-                self.discard_message = message.decode()
+            self._logged(messages, comp.name, status, message)  # fmi3Status: FMI 2.0's codes
 
         try:
             self.fmu.instantiate(visible=False, loggingOn=False, eventModeUsed=False, earlyReturnAllowed=False,
