@@ -5,7 +5,7 @@ beyond the run itself.
 
 A grid of N cases of paper_step_faults (fin effectiveness offsets, S simulated seconds, both laws) is run by
 the campaign runner with 1 and then 2 workers into fresh folders, and the same cases one after another
-in-process through run.run_scenario (the run itself, no CSV written, as a campaign that keeps no
+in-process through runs.scenario_run.run_scenario (the run and its metrics.json, as a campaign that keeps no
 trajectories); with the cosim engine, also 2 workers with the master's
 stepping loop in Python (``--master python``) against the default C loop.  Targets: speed-up with 2 workers
 >= 1.8 x; overhead per case <= 5 %; the C loop's campaign throughput on 2 workers >= 1.3 x the Python loop's.
@@ -21,10 +21,14 @@ sys.path.insert(0, str(ROOT))
 
 from markdown_section import machine, write_section  # noqa: E402
 
-from supercav_cosim.campaign import cases, load_campaign, overrides, run_campaign  # noqa: E402
-from supercav_cosim.loop_fmus import build_fmus, fmus_are_current  # noqa: E402
-from supercav_cosim.project import BUILD_DIR  # noqa: E402
-from supercav_cosim.run import run_scenario  # noqa: E402
+from supercav_cosim.campaigns.cases import cases, overrides  # noqa: E402
+from supercav_cosim.campaigns.runner import run_campaign  # noqa: E402
+from supercav_cosim.campaigns.schema import load_campaign  # noqa: E402
+from supercav_cosim.loop.catalog import BUILD_DIR  # noqa: E402
+from supercav_cosim.loop.fmus import build_fmus, fmus_are_current  # noqa: E402
+from supercav_cosim.reports.campaign_summary import summarise  # noqa: E402
+from supercav_cosim.runs.result_files import write_results  # noqa: E402
+from supercav_cosim.runs.scenario_run import run_scenario  # noqa: E402
 
 
 def main():
@@ -55,11 +59,13 @@ def main():
     for workers, c, key, master in runs:
         t0 = time.perf_counter()
         run_campaign(c, tmp / f"w{key}", workers=workers, engine=args.engine, master=master)
+        summarise(tmp / f"w{key}", c)
         walls[key] = time.perf_counter() - t0
     t0 = time.perf_counter()
     for k, values in enumerate(cases(campaign)):
-        run_scenario(campaign.scenario, tmp / "alone" / str(k), args.engine, overrides=overrides(campaign, values),
-                     fmu_dir=str(BUILD_DIR) if args.engine == "cosim" else None, csv=False)
+        run = run_scenario(campaign.scenario, args.engine, overrides=overrides(campaign, values),
+                           fmu_dir=str(BUILD_DIR) if args.engine == "cosim" else None)
+        write_results(tmp / "alone" / str(k), run, csv=False)
     alone = time.perf_counter() - t0
     n = len(cases(campaign))
     per_case = (walls["1x2"] - walls[1]) / n   # what one more case costs the campaign

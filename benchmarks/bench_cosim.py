@@ -33,13 +33,13 @@ sys.path.insert(0, str(ROOT))
 
 from markdown_section import machine, write_section  # noqa: E402
 
-from supercav_cosim.build import write_system_files  # noqa: E402
-from supercav_cosim.cosim import master  # noqa: E402
-from supercav_cosim.loop import simulate  # noqa: E402
-from supercav_cosim.loop_description import LOOP  # noqa: E402
-from supercav_cosim.loop_fmus import build_fmus, fmus_are_current  # noqa: E402
+from supercav_cosim.cosim.fmi2_instance import Fmi2Instance  # noqa: E402
+from supercav_cosim.loop.description import LOOP  # noqa: E402
+from supercav_cosim.loop.fmus import build_fmus, fmus_are_current  # noqa: E402
+from supercav_cosim.loop.scenario import load_scenario  # noqa: E402
+from supercav_cosim.loop.simulation import simulate  # noqa: E402
+from supercav_cosim.loop.system_files import write_system_files  # noqa: E402
 from supercav_cosim.model.parameters import LAWS  # noqa: E402
-from supercav_cosim.scenario import load_scenario  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "paper_step_faults.toml"
 
@@ -122,7 +122,7 @@ def gauss_seidel_breakdown(scenario, law, fmu_dir, steps):
     acc = {}
     originals = {}
     for name in ("pull", "set_inputs", "keep_for_record", "do_step", "read_outputs"):
-        originals[name] = orig = getattr(master._Instance, name)
+        originals[name] = orig = getattr(Fmi2Instance, name)
 
         def timed(self, *a, _orig=orig, _name=name):
             t0 = time.perf_counter()
@@ -130,13 +130,13 @@ def gauss_seidel_breakdown(scenario, law, fmu_dir, steps):
             key = (self.name, _name)
             acc[key] = acc.get(key, 0.0) + time.perf_counter() - t0
             return r
-        setattr(master._Instance, name, timed)
+        setattr(Fmi2Instance, name, timed)
     stats = {}
     try:
         simulate(scenario, law, "cosim", fmu_dir=fmu_dir, stats=stats, master="python")
     finally:
         for name, orig in originals.items():
-            setattr(master._Instance, name, orig)
+            setattr(Fmi2Instance, name, orig)
     per_step = {k: 1e6 * v / steps for k, v in acc.items()}
     return per_step, 1e6 * stats["loop_s"] / steps
 

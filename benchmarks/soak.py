@@ -17,9 +17,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from supercav_cosim.loop import simulate  # noqa: E402
-from supercav_cosim.loop_fmus import build_fmus, fmus_are_current  # noqa: E402
-from supercav_cosim.scenario import load_scenario  # noqa: E402
+from supercav_cosim.loop.fmus import build_fmus, fmus_are_current  # noqa: E402
+from supercav_cosim.loop.scenario import load_scenario  # noqa: E402
+from supercav_cosim.loop.simulation import simulate  # noqa: E402
 
 
 def rss_mb() -> float:

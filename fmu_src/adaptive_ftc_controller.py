@@ -1,9 +1,10 @@
 """FMU slave: the adaptive fault-tolerant controller (23)+(31)+(32), conventional backstepping (23)+(25), the
 constrained FTC, or the active FTC with detection and isolation of a locked actuator (beyond the paper,
 docs/MODEL.md)."""
-# pythonfmu finds the slave by the literal "class X(Fmi2Slave):", so the project's base is imported under that name.
+# pythonfmu (an FMI 2.0 exporter; the FMI 3.0 FMU wraps the same slave: fmi/native/fmi3_functions.c) finds the slave
+# by the literal "class X(Fmi2Slave):": the project's base, BlockSlave, is a pythonfmu Fmi2Slave under that name.
 from supercav_cosim.fmi.slave import BlockSlave as Fmi2Slave
-from supercav_cosim.model.blocks import ControllerBlock
+from supercav_cosim.model.blocks.controller_block import ControllerBlock
 
 
 class AdaptiveFTCController(Fmi2Slave):

@@ -1,8 +1,9 @@
 """FMU slave: the sensor block between vehicle and controller: bias, drift, noise, freeze and scale faults of the
 measured z, theta, w, q (beyond the paper, supercav_cosim/model/sensors.py)."""
-# pythonfmu finds the slave by the literal "class X(Fmi2Slave):", so the project's base is imported under that name.
+# pythonfmu (an FMI 2.0 exporter; the FMI 3.0 FMU wraps the same slave: fmi/native/fmi3_functions.c) finds the slave
+# by the literal "class X(Fmi2Slave):": the project's base, BlockSlave, is a pythonfmu Fmi2Slave under that name.
 from supercav_cosim.fmi.slave import BlockSlave as Fmi2Slave
-from supercav_cosim.model.blocks import SensorBlock
+from supercav_cosim.model.blocks.sensor_block import SensorBlock
 
 
 class SensorFaultInjector(Fmi2Slave):

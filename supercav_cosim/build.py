@@ -4,7 +4,7 @@ python -m supercav_cosim.build [--out DIR] [--scenario S] [--law L] [--runtime b
 Writes one FMU per component of the loop (``SupercavitatingVehicle.fmu``, ``SensorFaultInjector.fmu``,
 ``AdaptiveFTCController.fmu``, ``ActuatorFaultInjector.fmu``, from the slaves in ``fmu_src/``, by
 :mod:`.fmi.packaging`) and, for one scenario and law, ``SupercavLoop.ssp`` and
-``OspSystemStructure.xml`` (by :mod:`.cosim.ssp`, from the loop of :mod:`.loop`).  ``--fmi 3`` builds the same
+``OspSystemStructure.xml`` (:mod:`.loop.system_files`).  ``--fmi 3`` builds the same
 four blocks as FMI 3.0 co-simulation FMUs instead, into ``build/fmi3/`` unless ``--out`` says otherwise, with
 ``SupercavLoop.ssp`` of them (no OSP file: libcosim has no FMI 3.0); ``--fmi 2``, the default, builds the FMI 2.0
 ones only.  Exit status 2 for a bad scenario or option, 1 when an FMU cannot be built.
@@ -13,63 +13,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from .cosim.ssp import write_osp_config, write_ssp
-from .fmi.packaging import FMI_VERSIONS, BuildError, build_fmu
+from .fmi.packaging import FMI_VERSIONS, BuildError
 from .fmi.runtime import RUNTIMES
-from .loop import loop_system
-from .loop_fmus import build_fmus, fmu_folder, fmus_are_current
-from .scenario import ScenarioError, load_scenario
-
-__all__ = ["build_fmu", "build_fmus", "fmus_are_current", "write_system_files", "main"]
-
-
-def write_system_files(out: str | Path, scenario_path: str | Path, law: str, quiet: bool = True,
-                       fmi_version: int = 2) -> tuple[Path, Path | None]:
-    """Write ``SupercavLoop.ssp`` and ``OspSystemStructure.xml`` into ``out`` for one scenario and law.
-
-    Parameters
-    ----------
-    out : str or Path
-        The folder that holds the FMUs (:func:`~.fmus.build_fmus`); the files are written beside them.
-    scenario_path : str or Path
-        The scenario whose parameters the files carry: a file or a shipped scenario's name.
-    law : str
-        The control law of the controller component.
-    quiet : bool
-        Print nothing; otherwise one line per file.
-    fmi_version : {2, 3}
-        The FMI version of the FMUs in ``out``: for 3.0 no OSP configuration is written (libcosim reads FMI 2.0
-        only).
-
-    Returns
-    -------
-    tuple
-        The SSP archive and the OSP configuration (None for FMI 3.0).
-
-    Raises
-    ------
-    ScenarioError
-        A bad scenario, a law that is not one of its laws, or a scenario that names its own FMUs.
-    """
-    out = Path(out)
-    scenario = load_scenario(scenario_path)
-    if law not in scenario.laws:
-        raise ScenarioError(str(scenario_path), "--law", law, f"the scenario's laws are {list(scenario.laws)}")
-    if scenario.fmus:
-        raise ScenarioError(str(scenario_path), "fmus", dict(scenario.fmus), "the system files use the built FMUs")
-    system = loop_system(scenario, law, out)
-    desc = f"{scenario.name}, law {law}: {scenario.description}".strip()
-    ssp = write_ssp(out / "SupercavLoop.ssp", system, "SupercavLoop", scenario.start, scenario.stop, scenario.step,
-                    " ".join(desc.split()))
-    osp = None
-    if fmi_version == 2:
-        osp = write_osp_config(out / "OspSystemStructure.xml", system, scenario.start, scenario.stop, scenario.step)
-    if not quiet:
-        print("\n".join(f"built {p}" for p in (ssp, osp) if p is not None))
-    return ssp, osp
-
+from .loop.fmus import build_fmus, fmu_folder
+from .loop.scenario import ScenarioError, load_scenario
+from .loop.system_files import write_system_files
 
 #: the shipped scenario the system files carry unless --scenario names another
 DEFAULT_SCENARIO = "paper_step_faults"

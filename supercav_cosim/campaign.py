@@ -27,17 +27,17 @@ CAMPAIGN is a campaign file or the name of a shipped campaign (``--list``).  A c
     [success]                                  # a case succeeds when every bound holds and it did not diverge
     "max_abs_error.z" = { window = [8.0, 20.0], below = 0.05 }
 
-A case is one set of values; it runs every law through :func:`~.run.run_scenario` with the values as
-``--set`` overrides (and the success windows as ``metrics.windows``), so its metrics are those of ``run``.
+A case is one set of values; it runs every law through :func:`~.runs.scenario_run.run_scenario` with the values
+as ``--set`` overrides (and the success windows as ``metrics.windows``), so its metrics are those of ``run``.
 Results: ``DIR/cases/<case>/metrics.json`` (and the CSVs with ``--keep-trajectories``), each case written
 atomically as it finishes; ``DIR/cases.csv``, a row per case and law; ``DIR/summary.md`` and its plots.
 Running the same command again resumes: finished cases are not run again (``DIR/campaign.json`` records the
 campaign as it was named, and refuses another one in the same folder).  Exit status 0; 2 for a bad campaign
 file (one line, nothing written); 1 when cases failed (their rows say ``error``).
 
-The jobs live apart: :mod:`.campaign_schema` (the file and its checks), :mod:`.campaign_cases` (the cases' values),
-:mod:`.campaign_run` (running and resuming them, cases.csv) and :mod:`.campaign_summary` (summary.md and the
-plots); this module is the command line, and its names are theirs.
+The jobs live in ``campaigns/``: :mod:`.campaigns.schema` (the file and its checks), :mod:`.campaigns.cases` (the
+cases' values), :mod:`.campaigns.runner` (running and resuming them), :mod:`.campaigns.table` (cases.csv) and
+:mod:`.reports.campaign_summary` (summary.md and the plots); this module is the command line.
 """
 from __future__ import annotations
 
@@ -45,32 +45,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import catalog
-from .campaign_cases import case_id, cases, overrides
-from .campaign_run import case_rows, run_campaign, run_case, write_table
-from .campaign_schema import (
-    BOUNDED_METRICS,
-    CAMPAIGN_RECORD,
-    DISTRIBUTIONS,
-    TOP_KEYS,
-    Bound,
-    Campaign,
-    CampaignError,
-    load_campaign,
-    recorded_campaign,
-    toml_literal,
-)
-from .campaign_summary import law_counts, lock_lines, summarise, wilson
-from .scenario import ScenarioError
-
-__all__ = ["BOUNDED_METRICS", "CAMPAIGN_RECORD", "DISTRIBUTIONS", "TOP_KEYS", "Bound", "Campaign", "CampaignError",
-           "case_id", "case_rows", "cases", "law_counts", "load_campaign", "lock_lines", "main", "overrides",
-           "recorded_campaign", "run_campaign", "run_case", "summarise", "toml_literal", "wilson", "write_table"]
+from .campaigns.runner import run_campaign
+from .campaigns.schema import CampaignError, load_campaign
+from .cosim.execution import MASTERS
+from .loop import catalog
+from .loop.scenario import ScenarioError
+from .reports.campaign_summary import summarise
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.campaign") -> int:
-    from .cosim.master import MASTERS
-
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("campaign", nargs="?", metavar="CAMPAIGN",
                    help="a campaign file, or the name of a shipped campaign (--list)")
@@ -100,6 +83,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.ca
         campaign = load_campaign(args.campaign)
         done, failed = run_campaign(campaign, args.out, args.workers, args.scheduler, args.engine,
                                     args.keep_trajectories, args.quiet, args.master)
+        summarise(args.out, campaign)
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -10,27 +10,25 @@ Writes DIR/<scenario stem>/<law>.csv for each law and DIR/<scenario stem>/metric
 Exit status: 0 on success; 3 when a vehicle left the model's envelope in some run (everything is written, a
 line per such run on stderr, metrics.json says "outcome": "diverged"); 2 for a bad scenario or option (one line
 on stderr, no traceback); 1 when a simulation fails.
+
+The run is :func:`~.runs.scenario_run.run_scenario`'s, its files :func:`~.runs.result_files.write_results`'.
 """
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import time
-from functools import partial
 from pathlib import Path
 
-from .catalog import listing
 from .cosim.checkpoint import CheckpointError
-from .cosim.checkpoint import read_file as read_checkpoints
 from .cosim.checkpoint import write_file as write_checkpoints
-from .cosim.master import MASTERS
+from .cosim.execution import MASTERS
 from .cosim.system import CosimError
 from .fmi.packaging import FMI_VERSIONS, BuildError
-from .loop import ENGINES, Diverged, simulate
-from .project import RESULTS_DIR
-from .results import write_results
-from .scenario import COUPLINGS, ScenarioError, load_scenario
+from .loop.catalog import RESULTS_DIR, listing
+from .loop.scenario import COUPLINGS, ScenarioError
+from .loop.simulation import ENGINES
+from .runs.result_files import write_results
+from .runs.scenario_run import ScenarioRun, run_scenario
 
 EXIT_DIVERGED = 3
 
@@ -67,107 +65,7 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     return p
 
 
-def run_scenario(path: str | Path, out: str | Path, engine: str = "cosim", coupling: str | None = None,
-                 overrides: list[str] | tuple[str, ...] = (), quiet: bool = True,
-                 fmu_dir: str | Path | None = None, plot: bool = False, source: str | None = None,
-                 master: str = "c", csv: bool = True, checkpoint: tuple[str | Path, float] | None = None,
-                 resume: str | Path | None = None, fmi_version: int = 2) -> Path:
-    """Load a scenario, simulate every one of its laws and write the results.
-
-    Parameters
-    ----------
-    path : str or Path
-        The scenario file, or a shipped scenario's name.
-    out : str or Path
-        The results folder: ``out/<scenario>/<law>.csv`` and ``metrics.json`` are written there, atomically.
-    engine : {"cosim", "monolithic"}
-        See :func:`~.loop.simulate`.
-    coupling : {"gauss-seidel", "jacobi"}, optional
-        The co-simulation's coupling (default: the scenario's).
-    overrides : sequence of str
-        ``key=value`` assignments (``--set``), see :func:`~.scenario.load_scenario`.
-    quiet : bool
-        Print nothing but errors.
-    fmu_dir : str or Path, optional
-        Where the FMUs are (default ``build/``, ``build/fmi3/`` for FMI 3.0).
-    plot : bool
-        Also write ``<scenario>.png`` (report.scenario_figure) into the result folder.
-    source : str, optional
-        How metrics.json names the scenario (default: ``path`` as given, or the shipped name).
-    master : {"c", "python"}
-        The co-simulation's stepping loop (:func:`~.loop.simulate`).
-    csv : bool
-        Write each law's trajectory as ``<law>.csv`` (a campaign that keeps no trajectories does not).
-    checkpoint : (path, time), optional
-        Also write a checkpoint of every law's co-simulation at ``time`` to ``path``
-        (:mod:`~.cosim.checkpoint`), once every law has run.
-    resume : path, optional
-        Start every law's co-simulation from its checkpoint in this file instead of from the start.
-    fmi_version : {2, 3}
-        Co-simulate the FMI 2.0 FMUs or the FMI 3.0 ones (:func:`~.loop.simulate`).
-
-    Returns
-    -------
-    Path
-        The result folder ``out/<scenario>``.  A law whose vehicle left the model's envelope is a result: its
-        CSV ends there and metrics.json says ``"outcome": "diverged"``, when and why.
-
-    Raises
-    ------
-    ScenarioError
-        A bad scenario or override; nothing is written.
-    CheckpointError
-        A checkpoint that cannot be resumed here (another scenario, other FMUs, not a checkpoint); nothing is
-        written.
-    CosimError, BuildError
-        The co-simulation failed; nothing is written.
-    """
-    scenario = load_scenario(path, overrides, source)
-    if (checkpoint or resume) and engine != "cosim":
-        raise ScenarioError(str(checkpoint[0] if checkpoint else resume), "--engine", engine,
-                            "checkpoints are of co-simulations (--engine cosim)")
-    taken, resumed = {}, read_checkpoints(resume) if resume else {}
-    for law in scenario.laws if resume else ():
-        if law not in resumed:
-            raise CheckpointError(f"{resume}: no checkpoint of law {law!r} in it (it has {sorted(resumed)})")
-    coupling = coupling or scenario.coupling
-    trajectories, outcomes = {}, {}
-    t0 = time.perf_counter()
-    for law in scenario.laws:
-        if engine == "cosim" and not quiet:
-            print(f"{scenario.name}: {law}, {coupling} co-simulation", file=sys.stderr)
-        try:
-            trajectories[law] = simulate(
-                scenario, law, engine, coupling=coupling, fmu_dir=fmu_dir, progress=not quiet, master=master,
-                checkpoint_at=checkpoint[1] if checkpoint else None, on_checkpoint=partial(taken.__setitem__, law),
-                resume=resumed.get(law), fmi_version=fmi_version)
-            outcomes[law] = {"outcome": "ok"}
-        except CheckpointError as e:
-            raise CheckpointError(f"{checkpoint[0] if checkpoint else resume}: {e}") from None
-        except Diverged as d:
-            trajectories[law] = d.trajectory
-            outcomes[law] = {"outcome": "diverged", "diverged_at": d.time, "reason": d.reason}
-    extra = {"engine": engine, "coupling": coupling if engine == "cosim" else None,
-             "master": master if engine == "cosim" else None, "fmi": fmi_version if engine == "cosim" else None,
-             "wall_time_s": round(time.perf_counter() - t0, 3)}
-    def figure(folder: Path) -> None:
-        from .report import scenario_figure
-        scenario_figure(folder / f"{scenario.name}.png", scenario, trajectories, outcomes)
-    if checkpoint:
-        if set(taken) != set(scenario.laws):
-            missing = sorted(set(scenario.laws) - set(taken))
-            raise CheckpointError(f"{checkpoint[0]}: no checkpoint taken for {missing}: the run ended before "
-                                  f"t = {checkpoint[1]!r}")
-        write_checkpoints(checkpoint[0], taken)
-    return write_results(out, scenario, trajectories, extra, outcomes, also=figure if plot else None, csv=csv)
-
-
-def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.run") -> int:
-    parser = _parser(prog)
-    args = parser.parse_args(argv)
-    if args.list:
-        print(listing())
-        return 0
+def _check_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     if not args.scenarios:
         parser.error("give at least one SCENARIO (a file or a shipped name: --list)")
     if (args.checkpoint is None) != (args.checkpoint_at is None):
@@ -176,19 +74,40 @@ def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.ru
         parser.error("--checkpoint and --resume take one SCENARIO")
     if (args.checkpoint or args.resume) and args.master != "c":
         parser.error("--checkpoint and --resume are the C master's (--master c)")
+
+
+def write_run(out: str | Path, run: ScenarioRun, plot: bool = False, checkpoint: str | Path | None = None) -> Path:
+    """The files of ``run``: the checkpoints it took (to ``checkpoint``), then its results in ``out`` (and with
+    ``plot`` its figure); returns the result folder."""
+    def figure(folder: Path) -> None:
+        from .reports.figures import scenario_figure
+        scenario_figure(folder / f"{run.scenario.name}.png", run.scenario, run.trajectories, run.outcomes)
+    if checkpoint:
+        write_checkpoints(checkpoint, run.checkpoints)
+    return write_results(out, run, also=figure if plot else None)
+
+
+def main(argv: list[str] | None = None, prog: str = "python -m supercav_cosim.run") -> int:
+    parser = _parser(prog)
+    args = parser.parse_args(argv)
+    if args.list:
+        print(listing())
+        return 0
+    _check_options(parser, args)
     diverged = 0
     try:
         for path in args.scenarios:
-            folder = run_scenario(path, args.out, args.engine, args.coupling, args.set, args.quiet, args.fmu_dir,
-                                  args.plot, master=args.master, resume=args.resume,
-                                  checkpoint=(args.checkpoint, args.checkpoint_at) if args.checkpoint else None,
-                                  fmi_version=args.fmi)
+            run = run_scenario(path, args.engine, args.coupling, args.set, args.quiet, args.fmu_dir,
+                               master=args.master, resume=args.resume,
+                               checkpoint=(args.checkpoint, args.checkpoint_at) if args.checkpoint else None,
+                               fmi_version=args.fmi)
+            folder = write_run(args.out, run, args.plot, args.checkpoint)
             if not args.quiet:
                 print(f"{path}: results in {folder}/")
-            for law, m in json.loads((folder / "metrics.json").read_text(encoding="utf-8"))["laws"].items():
-                if m["outcome"] == "diverged":
-                    diverged += 1
-                    print(f"diverged: {path}: {law}: at t = {m['diverged_at']:.6g} s: {m['reason']}", file=sys.stderr)
+            for law, outcome in run.diverged().items():
+                diverged += 1
+                print(f"diverged: {path}: {law}: at t = {outcome['diverged_at']:.6g} s: {outcome['reason']}",
+                      file=sys.stderr)
     except (ScenarioError, CheckpointError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

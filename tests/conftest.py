@@ -25,14 +25,14 @@ def root() -> Path:
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
     """The FMUs of the loop, built once per test session from the current sources."""
-    from supercav_cosim.loop_fmus import build_fmus
+    from supercav_cosim.loop.fmus import build_fmus
     return build_fmus(tmp_path_factory.mktemp("fmus"))
 
 
 @pytest.fixture(scope="session")
 def fmus3(tmp_path_factory):
     """The FMI 3.0 FMUs of the loop (``build --fmi 3``), built once per test session."""
-    from supercav_cosim.loop_fmus import build_fmus
+    from supercav_cosim.loop.fmus import build_fmus
     return build_fmus(tmp_path_factory.mktemp("fmus3"), fmi_version=3)
 
 

@@ -11,10 +11,10 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi3 import FMU3Slave
 
-from supercav_cosim.cosim.fmi2 import FMI2_ERROR
-from supercav_cosim.loop_description import LOOP
+from supercav_cosim.cosim.status import FMI2_ERROR
+from supercav_cosim.loop.description import LOOP
 
-#: the loop's FMUs, model identifier -> block, in stepping order (supercav_cosim/loop_description.py): every
+#: the loop's FMUs, model identifier -> block, in stepping order (supercav_cosim/loop/description.py): every
 #: per-FMU test runs over these, so a block added to the loop is tested without editing a list
 BLOCKS = {c.model: c.block for c in LOOP.components}
 MODELS = list(BLOCKS)

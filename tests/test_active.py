@@ -1,17 +1,17 @@
-"""ftc_active (model/active.py): the Riccati solver, the lock monitor on hand-made sequences, the law equal to
+"""ftc_active (model/laws/ftc_active.py): the Riccati solver, the lock monitor on hand-made sequences, the law equal to
 ftc_constrained while no actuator is locked, and a locked cavitator isolated and flown on the fin alone."""
 import math
 
 import numpy as np
 import pytest
 
-from supercav_cosim.loop import Diverged, simulate
-from supercav_cosim.model import blocks
-from supercav_cosim.model.active import ActiveConfig, Monitor, monitor_update, reconfiguration
+from supercav_cosim.loop.catalog import scenario_dir
+from supercav_cosim.loop.scenario import load_scenario
+from supercav_cosim.loop.simulation import Diverged, simulate
+from supercav_cosim.model.blocks import controller_block
+from supercav_cosim.model.laws.ftc_active import ActiveConfig, Monitor, monitor_update, reconfiguration
 from supercav_cosim.model.linalg import care
 from supercav_cosim.model.nominal import NominalModel
-from supercav_cosim.project import scenario_dir
-from supercav_cosim.scenario import load_scenario
 
 LIMITS = scenario_dir() / "limits_step_faults.toml"
 
@@ -96,7 +96,7 @@ def test_with_the_fin_locked_the_law_takes_the_trim_whose_pitch_is_stable():
     """Fin locked at 15 deg: two trims on the walls within the cavitator's 15 deg (model/trim.py).  The upper
     one needs the smaller cavitator but its pitch diverges (numpy's eigenvalues of the linearisation, an
     independent path from the trims' Routh-Hurwitz test); the law takes the lower, stable one."""
-    from supercav_cosim.model.trim import level_trims, linearised
+    from supercav_cosim.model.level_flight import level_trims, linearised
     model = NominalModel()
     p, planing, angle, limit = model.vehicle, model.planing_model, math.radians(15.0), math.radians(15.0)
     trims = level_trims("fin", angle, p, planing, limit)
@@ -112,7 +112,7 @@ def test_with_the_fin_locked_the_law_takes_the_trim_whose_pitch_is_stable():
 def test_a_locked_actuator_is_asked_for_a_position_it_can_show_it_reaches():
     """The probe: the two-actuator trim (fin 5.69 deg) when it is more than twice the release threshold
     (2 x 0.5 deg) from the lock angle, else the lock angle moved by 1 deg towards it."""
-    from supercav_cosim.model.active import probe_command
+    from supercav_cosim.model.laws.ftc_active import probe_command
     trim, thr = math.radians(5.69), math.radians(0.5)
     assert probe_command(trim, math.radians(20.0), thr) == trim
     assert math.degrees(probe_command(trim, math.radians(6.0), thr)) == pytest.approx(5.0)
@@ -167,13 +167,13 @@ def test_the_cavitator_jump_ftc_active_loses_can_be_flown_through(monkeypatch):
             "faults.cavitator.stuck.angle=-0.1571", "faults.cavitator.stuck.onset=9.0"]
     with pytest.raises(Diverged, match="immersion"):
         _law_runs(lock, laws=("ftc_active",))
-    law_outputs = blocks.ControllerBlock.outputs
+    law_outputs = controller_block.ControllerBlock.outputs
 
     def fin_held_over_the_first_30_ms(self, inputs, t):
         out = law_outputs(self, inputs, t)
         return (math.radians(12.5),) + out[1:] if 9.0 <= t < 9.03 - 1e-9 else out
 
-    monkeypatch.setattr(blocks.ControllerBlock, "outputs", fin_held_over_the_first_30_ms)
+    monkeypatch.setattr(controller_block.ControllerBlock, "outputs", fin_held_over_the_first_30_ms)
     run = _law_runs(lock, laws=("ftc_active",))["ftc_active"]
     assert run["controller.cavitator_locked"][run.time >= 9.03].all()
     assert np.abs(run["plant.z"] + 1.0)[run.time >= 12.0].max() < 0.005
@@ -207,8 +207,9 @@ def test_a_servo_seen_slow_is_commanded_from_where_it_is():
     assert not seen["controller.fin_locked"].any()       # slow, not locked
 
 def test_the_lock_campaign_is_the_union_of_its_products():
-    from supercav_cosim.campaign import cases, load_campaign
-    from supercav_cosim.project import campaign_dir
+    from supercav_cosim.campaigns.cases import cases
+    from supercav_cosim.campaigns.schema import load_campaign
+    from supercav_cosim.loop.catalog import campaign_dir
     c = load_campaign(campaign_dir() / "lock_in_place.toml")
     # fin: 8 angles x 2 onsets x 2 ends; cavitator the same; each held at its onset: 2 onsets x 2 ends
     assert len(cases(c)) == 8 * 2 * 2 + 8 * 2 * 2 + 2 * 2 + 2 * 2
@@ -219,7 +220,7 @@ def test_the_lock_campaign_is_the_union_of_its_products():
 def test_every_gain_and_threshold_halved_or_raised_by_half_keeps_the_vehicle_in_the_envelope(lock):
     """The issue's robustness floor for ftc_active: each gain, the prefilter's bandwidth, each monitor threshold
     and each weight of the reconfigured law, -50 % and +50 %, one at a time (docs/BEYOND.md)."""
-    from supercav_cosim.tuning import ACTIVE_ROBUSTNESS, LOCK_CASE, robustness
+    from supercav_cosim.analysis.gain_search import ACTIVE_ROBUSTNESS, LOCK_CASE, robustness
     checks = robustness(LIMITS, "ftc_active", workers=2, names=ACTIVE_ROBUSTNESS, overrides=LOCK_CASE if lock else ())
     assert len(checks) == 2 * (len(ACTIVE_ROBUSTNESS) - 1)  # all but filter_bandwidth = inf
     assert [(name, f) for name, f, err in checks if err == math.inf] == []
@@ -268,7 +269,7 @@ def test_the_prefilter_halves_the_fin_command_s_variation_in_the_step_s_first_tw
     """Issue 19's transient target on limits_step_faults: the fin command's total variation over [0, 2] s at most
     half of ftc_constrained's without the prefilter (the same law, the other path), and max |z - z_d| over 8-20 s
     at most 5 mm, for ftc_constrained and ftc_active."""
-    from supercav_cosim.metrics import command_quality
+    from supercav_cosim.analysis.metrics import command_quality
     runs = {"without": _law_runs(["controller.ftc_constrained.prefilter_bandwidth=inf"], laws=("ftc_constrained",))
             ["ftc_constrained"], **_law_runs([])}
     fin = load_scenario(LIMITS).config("faults").fin
@@ -281,7 +282,7 @@ def test_the_prefilter_halves_the_fin_command_s_variation_in_the_step_s_first_tw
 
 
 def test_controller_state_round_trip_includes_the_monitors_the_lock_and_the_prefilter():
-    from supercav_cosim.model.blocks import ControllerBlock
+    from supercav_cosim.model.blocks.controller_block import ControllerBlock
     block = ControllerBlock(load_scenario(LIMITS).controller("ftc_active"))
     # the fin's servo reports 0.2 rad whatever it is asked; the cavitator's follows (0 is where it was asked)
     state = (-1.0, 0.0, 0.0, 0.0)

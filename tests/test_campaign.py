@@ -14,7 +14,10 @@ from pathlib import Path
 import pytest
 from paths import ROOT
 
-from supercav_cosim.campaign import CampaignError, case_id, cases, load_campaign, run_campaign, wilson
+from supercav_cosim.campaigns.cases import case_id, cases
+from supercav_cosim.campaigns.runner import run_campaign
+from supercav_cosim.campaigns.schema import CampaignError, load_campaign
+from supercav_cosim.reports.campaign_summary import wilson
 
 BASE = ROOT / "scenarios" / "paper_step_faults.toml"
 SMALL = f'''description = "a small grid"
@@ -260,7 +263,7 @@ def test_each_shipped_summary_is_the_one_its_cases_give(shipped, tmp_path):
     """docs/campaigns/<name>/summary.md is what `--summary` writes from the cases.csv beside it, so a change to the
     summary's code or templates is not left out of the curated results (lock_in_place's once kept an older
     wording of its feasibility reading)."""
-    from supercav_cosim.campaign_summary import summarise
+    from supercav_cosim.reports.campaign_summary import summarise
     (tmp_path / "cases.csv").write_bytes((shipped / "cases.csv").read_bytes())
     written = summarise(tmp_path, load_campaign(ROOT / "scenarios" / "campaigns" / f"{shipped.name}.toml"))
     assert written.read_text(encoding="utf-8") == (shipped / "summary.md").read_text(encoding="utf-8")

@@ -7,25 +7,24 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from supercav_cosim.loop import simulate
-from supercav_cosim.metrics import tracking_errors
-from supercav_cosim.model.blocks import ControllerBlock
-from supercav_cosim.model.control import (
-    ActuatorLimits,
-    ControlGains,
+from supercav_cosim.analysis.gain_search import SEARCH_SPACE, case_error, draw, robustness
+from supercav_cosim.analysis.metrics import tracking_errors
+from supercav_cosim.loop.catalog import scenario_dir
+from supercav_cosim.loop.scenario import ScenarioError, load_scenario
+from supercav_cosim.loop.simulation import simulate
+from supercav_cosim.model.blocks.controller_block import ControllerBlock
+from supercav_cosim.model.laws.ftc import adaptive_ftc_control
+from supercav_cosim.model.laws.ftc_constrained import (
     FilterMemory,
-    adaptive_ftc_control,
     advance_filter_memory,
     command_filter,
     compensator_rate,
     constrained_ftc_control,
 )
+from supercav_cosim.model.laws.law import ActuatorLimits, ControlGains
 from supercav_cosim.model.nominal import NominalModel
 from supercav_cosim.model.reference import ReferenceConfig, reference_sample
 from supercav_cosim.model.vehicle import VehicleParams
-from supercav_cosim.project import scenario_dir
-from supercav_cosim.scenario import ScenarioError, load_scenario
-from supercav_cosim.tuning import SEARCH_SPACE, case_error, draw, robustness
 
 MODEL = NominalModel(VehicleParams(), "paper")
 GAINS = ControlGains(kappa1=(2.0, 3.0), kappa2=(4.0, 6.0), boundary_layer=0.02)

@@ -4,19 +4,12 @@ import math
 import numpy as np
 import pytest
 
-from supercav_cosim.model.blocks import ControllerBlock
-from supercav_cosim.model.control import (
-    ControlGains,
-    FilterMemory,
-    adaptive_ftc_control,
-    adaptive_gain,
-    adaptive_update_rate,
-    advance_adaptation,
-    backstepping_control,
-    lyapunov_v1,
-    switching_term,
-    virtual_control,
-)
+from supercav_cosim.model.blocks.controller_block import ControllerBlock
+from supercav_cosim.model.laws.adaptation import adaptive_gain, adaptive_update_rate, advance_adaptation
+from supercav_cosim.model.laws.backstepping import backstepping_control, lyapunov_v1, switching_term, virtual_control
+from supercav_cosim.model.laws.ftc import adaptive_ftc_control
+from supercav_cosim.model.laws.ftc_constrained import FilterMemory
+from supercav_cosim.model.laws.law import ControlGains
 from supercav_cosim.model.nominal import NominalModel
 from supercav_cosim.model.reference import ReferenceConfig, reference_sample
 from supercav_cosim.model.vehicle import VehicleParams, matvec2

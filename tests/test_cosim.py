@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 from paths import ROOT
 
-from supercav_cosim.cosim.master import run_system
+from supercav_cosim.cosim.execution import run_system
 from supercav_cosim.cosim.system import Component, Connection, CosimError, System
-from supercav_cosim.loop import COLUMNS, loop_system, simulate
+from supercav_cosim.loop.scenario import load_scenario
+from supercav_cosim.loop.simulation import COLUMNS, loop_system, simulate
 from supercav_cosim.model.plant import rk4_step
 from supercav_cosim.model.vehicle import VehicleParams
-from supercav_cosim.results import read_csv
-from supercav_cosim.scenario import load_scenario
+from supercav_cosim.runs.result_files import read_csv
 
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"

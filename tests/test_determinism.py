@@ -7,7 +7,7 @@ from pathlib import Path
 
 from paths import ROOT
 
-from supercav_cosim.scenario import load_scenario
+from supercav_cosim.loop.scenario import load_scenario
 
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 

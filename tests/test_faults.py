@@ -3,9 +3,10 @@ import math
 
 import pytest
 
-from supercav_cosim.model.blocks import FaultBlock
-from supercav_cosim.model.faults import ActuatorFaults, ActuatorState, Oscillation, Window, actuator_output, saturation
+from supercav_cosim.model.actuators import ActuatorFaults, ActuatorState, actuator_output, saturation
+from supercav_cosim.model.blocks.actuator_block import ActuatorBlock
 from supercav_cosim.model.specs import ParameterError
+from supercav_cosim.model.windows import Oscillation, Window
 
 PAPER = ActuatorFaults(effectiveness_window=Window(True, 5.0), effectiveness=Oscillation(0.8, 0.1, 0.2 * math.pi),
                        bias_window=Window(True, 5.0),
@@ -89,7 +90,7 @@ def test_rate_limit_with_onset():
 
 
 def test_fault_config_from_values_and_events():
-    cfg = FaultBlock.configure({"fin.bias.enabled": True, "fin.bias.onset": 5.0, "fin.bias.end": 7.0,
+    cfg = ActuatorBlock.configure({"fin.bias.enabled": True, "fin.bias.onset": 5.0, "fin.bias.end": 7.0,
                                    "cavitator.stuck.enabled": True, "cavitator.stuck.onset": 3.0,
                                    "cavitator.u_max": 0.4})
     assert cfg.event_times() == [3.0, 5.0, 7.0]
@@ -98,7 +99,7 @@ def test_fault_config_from_values_and_events():
 
 def test_fault_window_end_before_onset_is_rejected():
     with pytest.raises(ParameterError) as e:
-        FaultBlock.configure({"fin.bias.onset": 5.0, "fin.bias.end": 4.0})
+        ActuatorBlock.configure({"fin.bias.onset": 5.0, "fin.bias.end": 4.0})
     assert e.value.name == "fin.bias.end"
 
 
@@ -106,23 +107,23 @@ def test_fault_window_end_before_onset_is_rejected():
                                         ("cavitator.bias.offset", math.nan), ("fin.stuck.hold", 2)])
 def test_bad_fault_parameter_is_rejected(name, value):
     with pytest.raises(ParameterError) as e:
-        FaultBlock.configure({name: value})
+        ActuatorBlock.configure({name: value})
     assert e.value.name == name
 
 
 def test_the_fault_onset_is_the_first_fault_not_the_actuator_s_own_limits():
     # a saturation and a rate limit from the start are the actuator's properties: the onset is the bias's, 5 s
     # (the rate limit's window starts at 0 by default, which was once taken for the onset)
-    cfg = FaultBlock.configure({"fin.u_max": 0.4, "fin.rate_limit.rate": 3.0, "cavitator.rate_limit.rate": 3.0,
+    cfg = ActuatorBlock.configure({"fin.u_max": 0.4, "fin.rate_limit.rate": 3.0, "cavitator.rate_limit.rate": 3.0,
                                 "fin.bias.enabled": True, "fin.bias.onset": 5.0,
                                 "cavitator.effectiveness.enabled": True, "cavitator.effectiveness.onset": 7.0})
     assert cfg.fault_onsets(0.0) == {"fin.bias": 5.0, "cavitator.effectiveness": 7.0}
     assert cfg.fault_onset(0.0) == 5.0
-    assert FaultBlock.configure({"fin.u_max": 0.4, "fin.rate_limit.rate": 3.0}).fault_onset(0.0) is None
+    assert ActuatorBlock.configure({"fin.u_max": 0.4, "fin.rate_limit.rate": 3.0}).fault_onset(0.0) is None
 
 
 def test_a_rate_limit_that_begins_later_is_a_fault():
-    cfg = FaultBlock.configure({"fin.rate_limit.rate": 3.0, "fin.rate_limit.onset": 3.0,
+    cfg = ActuatorBlock.configure({"fin.rate_limit.rate": 3.0, "fin.rate_limit.onset": 3.0,
                                 "cavitator.stuck.enabled": True, "cavitator.stuck.onset": 4.0})
     assert cfg.fault_onsets(0.0) == {"fin.rate_limit": 3.0, "cavitator.stuck": 4.0}
     # ... but not when the run itself starts there
@@ -130,12 +131,12 @@ def test_a_rate_limit_that_begins_later_is_a_fault():
 
 
 def test_a_disabled_rate_limit_limits_nothing_and_is_no_event():
-    defaults = {s.name[len("fin."):]: s.default for s in FaultBlock.PARAMETERS if s.name.startswith("fin.")}
+    defaults = {s.name[len("fin."):]: s.default for s in ActuatorBlock.PARAMETERS if s.name.startswith("fin.")}
     on = ActuatorFaults.from_values("fin", {**defaults, "rate_limit.rate": 0.1})
     off = ActuatorFaults.from_values("fin", {**defaults, "rate_limit.rate": 0.1, "rate_limit.enabled": False})
     # 0.1 rad/s over 0.5 s: at most 0.05 rad a sample when enabled (the default); the command as it is when not
     assert run(on, [0.0, 1.0], [0.0, 0.5]) == pytest.approx([0.0, 0.05])
     assert run(off, [0.0, 1.0], [0.0, 0.5]) == [0.0, 1.0]
-    assert FaultBlock.configure({"fin.rate_limit.rate": 0.1, "fin.rate_limit.onset": 2.0}).event_times() == [2.0]
-    assert FaultBlock.configure({"fin.rate_limit.rate": 0.1, "fin.rate_limit.onset": 2.0,
+    assert ActuatorBlock.configure({"fin.rate_limit.rate": 0.1, "fin.rate_limit.onset": 2.0}).event_times() == [2.0]
+    assert ActuatorBlock.configure({"fin.rate_limit.rate": 0.1, "fin.rate_limit.onset": 2.0,
                                  "fin.rate_limit.enabled": False}).event_times() == []

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from paths import ROOT
 
-from supercav_cosim.loop import Diverged, simulate
-from supercav_cosim.scenario import load_scenario
+from supercav_cosim.loop.scenario import load_scenario
+from supercav_cosim.loop.simulation import Diverged, simulate
 
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
 

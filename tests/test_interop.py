@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 from paths import ROOT
 
-from supercav_cosim.build import write_system_files
-from supercav_cosim.cosim.master import run_system
+from supercav_cosim.cosim.execution import run_system
 from supercav_cosim.cosim.ssp import read_ssp, validate_ssd
 from supercav_cosim.fmi.packaging import build_fmu
-from supercav_cosim.loop import Diverged, simulate
-from supercav_cosim.loop_description import LOOP
-from supercav_cosim.scenario import load_scenario
+from supercav_cosim.loop.description import LOOP
+from supercav_cosim.loop.scenario import load_scenario
+from supercav_cosim.loop.simulation import Diverged, simulate
+from supercav_cosim.loop.system_files import write_system_files
 
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
 STOP = 20.0
@@ -148,7 +148,7 @@ def test_a_user_built_plant_in_the_ssp_still_runs_in_libcosim(system_dir, tmp_pa
     slave = tmp_path / "my_vehicle.py"
     slave.write_text("\n".join([
         "from supercav_cosim.fmi.slave import BlockSlave as Fmi2Slave",
-        "from supercav_cosim.model.blocks import PlantBlock",
+        "from supercav_cosim.model.blocks.plant_block import PlantBlock",
         "from supercav_cosim.model.specs import ParameterSpec",
         "",
         "",

@@ -8,12 +8,14 @@ import numpy as np
 import pytest
 from paths import ROOT
 
-from supercav_cosim import metrics, results
+from supercav_cosim.analysis import metrics
+from supercav_cosim.analysis.metrics import recovery_time
 from supercav_cosim.cosim.trajectory import Trajectory
-from supercav_cosim.loop import simulate
-from supercav_cosim.metrics import recovery_time
-from supercav_cosim.results import read_csv, write_results
-from supercav_cosim.scenario import load_scenario
+from supercav_cosim.loop.scenario import load_scenario
+from supercav_cosim.loop.simulation import simulate
+from supercav_cosim.runs import result_files as results
+from supercav_cosim.runs.result_files import read_csv, write_results
+from supercav_cosim.runs.scenario_run import ScenarioRun
 
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
 REQUIRED = ["time", "plant.z", "plant.theta", "plant.w", "plant.q", "controller.delta_f_cmd",
@@ -119,7 +121,7 @@ def test_failed_run_leaves_nothing_half_written(tmp_path, monkeypatch):
     s = load_scenario(FAULTS, ["simulation.stop=0.1"])
     good = simulate(s, "ftc", "monolithic")
     out = tmp_path / "out"
-    write_results(out, s, {"ftc": good})
+    write_results(out, ScenarioRun(s, {"ftc": good}, {"ftc": {"outcome": "ok"}}, {}))
     before = (out / s.name / "ftc.csv").read_bytes()
 
     def broken(*a, **k):
@@ -127,7 +129,8 @@ def test_failed_run_leaves_nothing_half_written(tmp_path, monkeypatch):
 
     monkeypatch.setattr(results, "law_metrics", broken)
     with pytest.raises(RuntimeError):
-        write_results(out, s, {"ftc": Trajectory(good.columns, good.data * 2)})
+        write_results(out, ScenarioRun(s, {"ftc": Trajectory(good.columns, good.data * 2)}, {"ftc": {"outcome": "ok"}},
+                                       {}))
     assert [p.name for p in out.iterdir()] == [s.name]  # no temporary folder left
     assert (out / s.name / "ftc.csv").read_bytes() == before
 
@@ -140,3 +143,15 @@ def test_a_trajectory_is_indexed_by_column_name_only():
     assert not isinstance(tr, tuple)
     with pytest.raises(TypeError, match="column name"):
         tr[0]
+
+
+def test_a_run_returns_its_result_and_writes_nothing(tmp_path, monkeypatch):
+    """run_scenario is a library function: the trajectories and outcomes come back; the command writes them."""
+    from supercav_cosim.runs.scenario_run import run_scenario
+    monkeypatch.chdir(tmp_path)
+    run = run_scenario(FAULTS, "monolithic", overrides=["simulation.stop=0.01"])
+    assert list(tmp_path.iterdir()) == []
+    assert list(run.trajectories) == ["ftc", "backstepping"] and run.diverged() == {}
+    assert run.outcomes == {"ftc": {"outcome": "ok"}, "backstepping": {"outcome": "ok"}}
+    assert run.settings["engine"] == "monolithic" and run.settings["coupling"] is None
+    assert len(run.trajectories["ftc"].time) == 11   # 0, 1 ms, ..., 10 ms

@@ -13,9 +13,9 @@ import pytest
 from fmpy import read_model_description
 from paths import ROOT
 
-from supercav_cosim.catalog import shipped
-from supercav_cosim.loop_description import LOOP
-from supercav_cosim.report import wrapped_title
+from supercav_cosim.loop.catalog import shipped
+from supercav_cosim.loop.description import LOOP
+from supercav_cosim.reports.figures import wrapped_title
 
 MODELS = LOOP.models
 
@@ -67,8 +67,13 @@ def test_the_wheel_carries_the_slaves_the_scenarios_and_the_native_sources(insta
     for rel in ("fmu_src", "scenarios", "scenarios/campaigns"):
         files = sorted(p.name for p in (ROOT / rel).glob("*.*"))
         assert files and all(f"supercav_cosim/_shipped/{rel}/{f}" in names for f in files), rel
-    for native in ("fmu_shim.c", "fmi3_functions.c", "shim.h"):
-        assert f"supercav_cosim/fmi/native/{native}" in names, native
+    native = sorted(p.name for p in (ROOT / "supercav_cosim" / "fmi" / "native").glob("*.[ch]"))
+    assert "shim.h" in native and "fmi3_functions.c" in native and any(n.startswith("shim_") for n in native)
+    for name in native:   # every source the build compiles: the shim's files and both function tables
+        assert f"supercav_cosim/fmi/native/{name}" in names, name
+    # and every Python module of the package, its rooms and the laws' and blocks' files included
+    for module in sorted((ROOT / "supercav_cosim").rglob("*.py")):
+        assert module.relative_to(ROOT).as_posix() in names, module
     assert "supercav_cosim/cosim/native/stepper.c" in names   # the C master compiles it on first use
     assert not any(n.startswith(("build/", "results/", "tests/")) for n in names)
 
@@ -132,13 +137,15 @@ def test_installed_build_and_run_from_an_empty_folder(installed, installed_build
 
 def test_installed_commands_find_their_shipped_inputs(installed, tmp_path):
     python, script, empty, _ = installed
-    code = ("from supercav_cosim import beyond, build, report, tuning\n"
-            "from supercav_cosim.campaign import load_campaign\n"
-            "from supercav_cosim.scenario import load_scenario\n"
+    code = ("from supercav_cosim import build, trim\n"
+            "from supercav_cosim.analysis import gain_search\n"
+            "from supercav_cosim.campaigns.schema import load_campaign\n"
+            "from supercav_cosim.loop.scenario import load_scenario\n"
+            "from supercav_cosim.reports import beyond_the_paper, reproduction\n"
             "for c in ('fault_grid', 'limits_fault_grid', 'monte_carlo', 'limits_monte_carlo'):\n"
             "    assert load_campaign(c).scenario_source in ('paper_step_faults', 'limits_step_faults'), c\n"
-            "for s in (build.DEFAULT_SCENARIO, tuning.DEFAULT_SCENARIO, beyond.LIMITS_SCENARIO,\n"
-            "          *report.PAPER_SCENARIOS):\n"
+            "for s in (build.DEFAULT_SCENARIO, gain_search.DEFAULT_SCENARIO, beyond_the_paper.LIMITS_SCENARIO,\n"
+            "          trim.DEFAULT_SCENARIO, *reproduction.PAPER_SCENARIOS):\n"
             "    load_scenario(s)\n")
     r = _run([python, "-c", code], empty)
     assert r.returncode == 0, r.stderr
@@ -205,7 +212,9 @@ def test_the_listing_shows_every_shipped_scenario_and_campaign_with_its_descript
 
 
 def test_a_campaign_records_no_path_it_was_not_given(tmp_path):
-    from supercav_cosim.campaign import load_campaign, run_campaign
+    from supercav_cosim.campaigns.runner import run_campaign
+    from supercav_cosim.campaigns.schema import load_campaign
+    from supercav_cosim.reports.campaign_summary import summarise
     (tmp_path / "sub").mkdir()
     shutil.copy(ROOT / "scenarios" / "paper_step_nominal.toml", tmp_path / "base.toml")
     (tmp_path / "sub" / "c.toml").write_text('scenario = "../base.toml"\n[grid]\n"simulation.stop" = [0.2]\n',
@@ -215,6 +224,7 @@ def test_a_campaign_records_no_path_it_was_not_given(tmp_path):
     try:
         campaign = load_campaign("sub/c.toml")
         run_campaign(campaign, "out", workers=1, engine="monolithic")
+        summarise("out", campaign)
     finally:
         os.chdir(cwd)
     assert campaign.source == "sub/c.toml" and campaign.scenario_source == "base.toml"
@@ -256,9 +266,10 @@ def test_the_run_output_patterns_catch_what_runs_write():
 # The fault onset and the figures
 # ---------------------------------------------------------------------------------------------
 def test_limits_step_faults_counts_from_the_faults_at_5_s(tmp_path):
-    from supercav_cosim.run import run_scenario
-    folder = run_scenario("limits_step_faults", tmp_path, "monolithic",
-                          overrides=["simulation.stop=5.5", 'simulation.laws=["ftc_constrained"]'])
+    from supercav_cosim.runs.result_files import write_results
+    from supercav_cosim.runs.scenario_run import run_scenario
+    folder = write_results(tmp_path, run_scenario("limits_step_faults", "monolithic", overrides=[
+        "simulation.stop=5.5", 'simulation.laws=["ftc_constrained"]']))
     m = json.loads((folder / "metrics.json").read_text())["laws"]["ftc_constrained"]
     assert m["fault_onset"] == 5.0   # the rate limits from t = 0 are the actuators', not a fault
     assert [w["window"][0] for w in m["max_abs_error"]] == [5.0]   # +0 s; +1 s and +3 s lie beyond the stop
@@ -267,8 +278,9 @@ def test_limits_step_faults_counts_from_the_faults_at_5_s(tmp_path):
 def test_a_grid_case_reports_each_fault_s_onset():
     """A limits_fault_grid case moves the fin's loss of effectiveness to 10 s; the scenario's other faults (the
     fin's bias, both of the cavitator's) still start at 5 s, so the first fault is at 5 s."""
-    from supercav_cosim.campaign import cases, load_campaign, overrides
-    from supercav_cosim.scenario import load_scenario
+    from supercav_cosim.campaigns.cases import cases, overrides
+    from supercav_cosim.campaigns.schema import load_campaign
+    from supercav_cosim.loop.scenario import load_scenario
     campaign = load_campaign("limits_fault_grid")
     values = next(v for v in cases(campaign) if v["faults.fin.effectiveness.onset"] == 10.0)
     s = load_scenario(campaign.scenario, overrides(campaign, values))
@@ -282,10 +294,10 @@ def test_a_grid_case_reports_each_fault_s_onset():
 
 
 def test_a_grid_case_s_row_says_each_fault_s_onset():
-    from supercav_cosim.campaign_run import _flatten
-    from supercav_cosim.loop import simulate
-    from supercav_cosim.metrics import law_metrics
-    from supercav_cosim.scenario import load_scenario
+    from supercav_cosim.analysis.metrics import law_metrics
+    from supercav_cosim.campaigns.table import _flatten
+    from supercav_cosim.loop.scenario import load_scenario
+    from supercav_cosim.loop.simulation import simulate
     s = load_scenario("limits_step_faults",
                       ["faults.fin.effectiveness.onset=10.0", "simulation.stop=0.01", 'simulation.laws=["ftc"]'])
     row = _flatten(law_metrics(simulate(s, "ftc", "monolithic"), s, "ftc"))
@@ -303,9 +315,9 @@ def test_a_figure_title_is_wrapped_not_cut():
 def test_run_plot_marks_the_fault_onset_of_limits_step_faults_at_5_s(tmp_path, monkeypatch):
     import matplotlib.axes
 
-    from supercav_cosim.loop import simulate
-    from supercav_cosim.report import scenario_figure
-    from supercav_cosim.scenario import load_scenario
+    from supercav_cosim.loop.scenario import load_scenario
+    from supercav_cosim.loop.simulation import simulate
+    from supercav_cosim.reports.reproduction import scenario_figure
     marks = []
     real = matplotlib.axes.Axes.axvline
     monkeypatch.setattr(matplotlib.axes.Axes, "axvline", lambda self, x=0, *a, **k: (marks.append(x),
@@ -349,3 +361,24 @@ def test_the_readme_tells_no_history():
     history = re.findall(r"(?i)\b(?:before issue|after issue|issue \d+|this session|used to"
                          r"|was \d[\d.]* ?(?:us|MB|s)\b)", text)
     assert history == []
+
+
+def test_the_build_refuses_a_slave_whose_registration_is_not_its_variables_table():
+    """The slave registers with pythonfmu the rows of its block's variables table; pythonfmu's own
+    modelDescription.xml (which the build discards) must list them, else the build stops."""
+    from supercav_cosim.fmi.errors import BuildError
+    from supercav_cosim.fmi.packaging import _check_registration
+    from supercav_cosim.fmi.variables import variables
+    from supercav_cosim.model.blocks.plant_block import PlantBlock
+
+    def xml(rows):
+        return ("<fmiModelDescription><ModelVariables>" + "".join(
+            f'<ScalarVariable name="{n}" valueReference="{vr}" causality="{c}" variability="{v}"/>'
+            for n, vr, c, v in rows) + "</ModelVariables></fmiModelDescription>").encode()
+
+    rows = [(v.name, v.vr, v.causality, v.variability) for v in variables(PlantBlock)]
+    _check_registration(xml(rows), PlantBlock, "SupercavitatingVehicle")
+    swapped = rows[:2][::-1] + rows[2:]
+    for wrong in (rows[:-1], swapped, [(n, vr, "input" if c == "output" else c, v) for n, vr, c, v in rows]):
+        with pytest.raises(BuildError, match="SupercavitatingVehicle: the variables the slave registered"):
+            _check_registration(xml(wrong), PlantBlock, "SupercavitatingVehicle")

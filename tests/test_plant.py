@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from supercav_cosim.model.blocks import PlantBlock
+from supercav_cosim.model.blocks.plant_block import PlantBlock
 from supercav_cosim.model.plant import (
     cavitator_angle_of_attack,
     cavitator_force,

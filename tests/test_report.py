@@ -27,7 +27,7 @@ def test_a_template_needs_every_value_and_a_placeholder_for_each():
     """supercav_cosim/templates: a report that silently drops a table, or shows ``${x}``, is refused."""
     import pytest
 
-    from supercav_cosim.templates import render_lines, render_template
+    from supercav_cosim.reports.templates import render_lines, render_template
     values = {"key": "plant.sigma", "fixed": "", "metric": "iae.z", "header": "| k | ftc |", "separator": "|---|---|",
               "rows": "| 0.03 | o 0.1 |"}
     lines = render_lines("campaign_sweep.md", values)

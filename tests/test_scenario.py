@@ -5,7 +5,7 @@ import sys
 import pytest
 from paths import ROOT
 
-from supercav_cosim.scenario import ScenarioError, load_scenario
+from supercav_cosim.loop.scenario import ScenarioError, load_scenario
 
 GOOD = """
 [simulation]

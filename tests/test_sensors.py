@@ -14,13 +14,14 @@ from fmi_helpers import Instance
 from fmpy import read_model_description, simulate_fmu
 from paths import ROOT
 
-from supercav_cosim.campaign import cases, load_campaign, overrides
-from supercav_cosim.loop import simulate
-from supercav_cosim.loop_description import LOOP
-from supercav_cosim.model.blocks import SensorBlock
-from supercav_cosim.model.faults import Oscillation, Window
+from supercav_cosim.campaigns.cases import cases, overrides
+from supercav_cosim.campaigns.schema import load_campaign
+from supercav_cosim.loop.description import LOOP
+from supercav_cosim.loop.scenario import ScenarioError, load_scenario
+from supercav_cosim.loop.simulation import simulate
+from supercav_cosim.model.blocks.sensor_block import SensorBlock
 from supercav_cosim.model.sensors import SignalFaults, measured_value, standard_normal
-from supercav_cosim.scenario import ScenarioError, load_scenario
+from supercav_cosim.model.windows import Oscillation, Window
 
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
 Z_BIAS = ["sensors.z.bias.enabled=true", "sensors.z.bias.onset=10.0", "sensors.z.bias.offset=0.1"]
@@ -108,7 +109,7 @@ def test_the_block_counts_its_samples_and_its_state_round_trips():
                                             if p.stem != "sensor_faults"))
 def test_with_every_sensor_fault_off_the_loop_is_the_loop_without_the_sensor_block(scenario):
     """Monolithic, every shipped scenario and law (the runs may diverge: the rows up to then)."""
-    from supercav_cosim.loop import Diverged
+    from supercav_cosim.loop.simulation import Diverged
     s = load_scenario(scenario, ["simulation.stop=3.0"])
     for law in s.laws:
         runs = []
@@ -138,8 +139,8 @@ def test_the_numbers_of_the_campaigns_made_before_the_sensor_block():
     campaign = load_campaign("fault_grid")
     with open(ROOT / "docs" / "campaigns" / "fault_grid" / "cases.csv", encoding="utf-8") as f:
         rows = {(r["case"], r["law"]): r for r in csv.DictReader(f)}
-    from supercav_cosim.campaign import case_id
-    from supercav_cosim.metrics import law_metrics
+    from supercav_cosim.analysis.metrics import law_metrics
+    from supercav_cosim.campaigns.cases import case_id
     for values in [cases(campaign)[i] for i in (0, 45, 111)]:
         s = load_scenario(campaign.scenario, overrides(campaign, values))
         for law in campaign.laws:
@@ -268,7 +269,7 @@ def test_a_bad_sensor_key_exits_2_with_one_line_and_writes_nothing(tmp_path):
 def test_a_nan_input_to_the_sensor_fmu_is_fmi2_error(fmus):
     from fmpy.fmi1 import FMICallException
 
-    from supercav_cosim.cosim.fmi2 import FMI2_ERROR
+    from supercav_cosim.cosim.status import FMI2_ERROR
     inst = Instance(fmus["SensorFaultInjector"])
     inst.initialize()
     with pytest.raises(FMICallException) as e:
@@ -293,7 +294,7 @@ def test_the_sensor_campaign_is_its_grid_then_its_sweep():
 
 
 def test_a_sweep_is_validated_like_a_grid(tmp_path):
-    from supercav_cosim.campaign import CampaignError
+    from supercav_cosim.campaigns.schema import CampaignError
     base = f'scenario = "{(ROOT / "scenarios" / "sensor_faults.toml").as_posix()}"\n'
     for body, key, reason in [
             ('[sweep]\n"sensors.theta.noise.std" = [-1.0]\n', "sweep.sensors.theta.noise.std", "must be >= 0"),

@@ -15,10 +15,10 @@ import pytest
 from paths import ROOT
 
 from supercav_cosim.cosim import stepper
-from supercav_cosim.cosim.master import run_system
+from supercav_cosim.cosim.execution import run_system
 from supercav_cosim.cosim.system import CosimError
-from supercav_cosim.loop import Diverged, simulate
-from supercav_cosim.scenario import load_scenario
+from supercav_cosim.loop.scenario import load_scenario
+from supercav_cosim.loop.simulation import Diverged, simulate
 
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 

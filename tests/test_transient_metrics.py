@@ -6,11 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from supercav_cosim.campaign_run import _flatten
-from supercav_cosim.loop import simulate
-from supercav_cosim.metrics import command_quality, law_metrics
-from supercav_cosim.run import run_scenario
-from supercav_cosim.scenario import load_scenario
+from supercav_cosim.analysis.metrics import command_quality, law_metrics
+from supercav_cosim.campaigns.table import _flatten
+from supercav_cosim.loop.scenario import load_scenario
+from supercav_cosim.loop.simulation import simulate
+from supercav_cosim.runs.result_files import write_results
+from supercav_cosim.runs.scenario_run import run_scenario
 
 T = np.array([0.0, 1.0, 2.0, 2.5, 3.0])
 U = np.array([0.0, 0.5, -0.5, -0.5, -0.5])   # held over [t_k, t_k+1); the last row repeats
@@ -49,7 +50,7 @@ def test_limits_step_faults_ftc_constrained_without_its_prefilter_bangs_its_fin_
     assert row["total_variation[0,2].controller.delta_f_cmd"] == first["total_variation"]
     assert row["time_at_rate_limit.controller.delta_c_cmd"] == m["commands"]["controller.delta_c_cmd"][
         "time_at_rate_limit"]
-    folder = run_scenario(s.path, tmp_path, "monolithic", overrides=["simulation.stop=3.0",
-                                                                     'simulation.laws=["ftc_constrained"]', without])
+    folder = write_results(tmp_path, run_scenario(s.path, "monolithic", overrides=[
+        "simulation.stop=3.0", 'simulation.laws=["ftc_constrained"]', without]))
     written = json.loads((folder / "metrics.json").read_text())["laws"]["ftc_constrained"]["commands"]
     assert written["controller.delta_f_cmd"]["total_variation"] == pytest.approx(fin["total_variation"], rel=1e-12)

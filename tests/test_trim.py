@@ -8,11 +8,11 @@ import sys
 import pytest
 from paths import ROOT
 
+from supercav_cosim.analysis.feasibility import feasibility_map, feasible_ranges, lock_is_feasible
+from supercav_cosim.loop.scenario import load_scenario
+from supercav_cosim.model.level_flight import level_trim, level_trims
 from supercav_cosim.model.plant import dive_plane_derivatives, planing_immersion
-from supercav_cosim.model.trim import level_trim, level_trims
 from supercav_cosim.model.vehicle import VehicleParams
-from supercav_cosim.scenario import load_scenario
-from supercav_cosim.trim import feasibility_map, feasible_ranges, lock_is_feasible
 
 P = VehicleParams()
 
@@ -108,7 +108,7 @@ def test_a_diverging_trim_the_cavitator_cannot_reach_from_level_flight_is_not_fe
     The nonlinear model, an independent path from the linearisation, agrees: the cavitator driven the whole way
     towards the upper wall leaves the pitch below 3.86 deg, where at 6 deg of fin the same drive carries the
     pitch past the upper trim's (1.78 deg), which ``recoverable`` accepts."""
-    from supercav_cosim.trim import recoverable
+    from supercav_cosim.analysis.feasibility import recoverable
     s = load_scenario("limits_step_faults")
     fin, level = math.radians(20.0), (0.0, 0.0, 0.0)
     upper = [t for t in level_trims("fin", fin) if t.theta > 0.0]
@@ -140,8 +140,8 @@ def test_a_run_s_lock_is_feasible_when_level_flight_can_be_held_through_it(fin_d
     within its 15 deg (``trim_exists``), yet not within what the cavitator delivers under its own Gamma_g,
     0.7-0.9 (the test above), nor reachable on the upper wall: not feasible; at 10 deg (7.2-8.3 deg reaching the
     vehicle over 6-8 s) both readings hold."""
-    from supercav_cosim.loop import simulate_monolithic
-    from supercav_cosim.metrics import law_metrics
+    from supercav_cosim.analysis.metrics import law_metrics
+    from supercav_cosim.loop.simulation import simulate_monolithic
     s = load_scenario("limits_step_faults", ["simulation.stop=8.0", "faults.fin.stuck.enabled=true",
                                              "faults.fin.stuck.hold=false",
                                              f"faults.fin.stuck.angle={math.radians(fin_deg)}",

@@ -1,9 +1,9 @@
 """A co-simulation's checkpoint: everything the master needs to go on from a communication point.
 
-:func:`~.master.run_system` takes one at ``checkpoint_at`` (the first communication point at or after that
+:func:`~.execution.run_system` takes one at ``checkpoint_at`` (the first communication point at or after that
 time) and resumes from one given as ``resume``: the rows recorded before that point, each component's
 output buffers as the master last read them, and each FMU's serialized state (fmi2SerializeFMUstate, whose
-header names the FMU's GUID: fmi/native/fmu_shim.c).  It is tied to the system it was taken in: the
+header names the FMU's GUID: fmi/native/shim_states.c).  It is tied to the system it was taken in: the
 components' FMUs (their GUIDs, so another build of an FMU is refused), parameters, connections,
 communication grid, coupling and recorded columns, hashed; a resume in any other system is refused.
 
@@ -12,6 +12,7 @@ component ``<name>.out``, ``<name>.bool`` and ``<name>.state``; it is read with 
 """
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import io
 import json
@@ -130,3 +131,52 @@ def read_file(path) -> dict[str, Checkpoint]:
         raise CheckpointError(f"{path}: {e}") from None
     except (OSError, zipfile.BadZipFile) as e:
         raise CheckpointError(f"{path}: not a readable checkpoint file ({type(e).__name__}: {e})") from None
+
+
+class CheckpointPlan:
+    """Checkpoints of one run: the one to take, at grid point :attr:`take_step`, handed
+    to ``deliver``; the one to resume from, checked against this system when the run is set up."""
+
+    def __init__(self, order, system, grid, coupling, record, take_at, deliver, resume):
+        self.order, self.grid, self.deliver, self.resume = order, grid, deliver, resume
+        params = {c.name: dict(c.parameters) for c in system.components}
+        self.key = system_key([(i.name, i.md.coSimulation.modelIdentifier, params[i.name]) for i in order],
+                              [str(c) for c in system.connections], grid, coupling, record)
+        self.guids = {i.name: i.md.guid for i in order}
+        self.take_step = None
+        if take_at is not None:
+            if not grid[0] < take_at <= grid[-1]:
+                raise CheckpointError(f"checkpoint time {take_at!r} is not within ({grid[0]!r}, {grid[-1]!r}]")
+            self.take_step = next(k for k, t in enumerate(grid) if t >= take_at)
+        if resume is not None:
+            resume.check(self.key, self.guids, grid)
+
+    def restore(self, stepper) -> int:
+        """Put the resumed checkpoint's FMU states, output buffers and rows in place; the step to go on from
+        (0 without one)."""
+        r = self.resume
+        if r is None:
+            return 0
+        if r.rows.shape != (r.step, stepper.row_width):
+            raise CheckpointError(f"its rows are {r.rows.shape}, not {(r.step, stepper.row_width)}")
+        for inst in self.order:
+            out, flags = r.outputs[inst.name], r.booleans[inst.name]
+            if out.shape != (inst.n_out,) or flags.shape != (inst.n_bool,):
+                raise CheckpointError(f"its buffers of {inst.name} have another size")
+            try:
+                inst.restore_state(r.states[inst.name])
+            except Exception as e:  # noqa: BLE001 - fmpy raises a bare Exception on a status worse than a warning
+                raise CheckpointError(f"{inst.name} refused its state: {e}") from None
+            ctypes.memmove(inst.out_val, out.ctypes.data, 8 * inst.n_out)
+            ctypes.memmove(inst.bool_val, flags.ctypes.data, 4 * inst.n_bool)
+        stepper.rows[:r.step] = r.rows
+        return r.step
+
+    def take(self, k: int, stepper) -> None:
+        states = {}
+        for inst in self.order:
+            states[inst.name] = inst.state_bytes()
+        self.deliver(Checkpoint(
+            self.key, self.guids, k, self.grid[k], stepper.rows[:k].copy(),
+            {i.name: np.ctypeslib.as_array(i.out_val)[:i.n_out].copy() for i in self.order},
+            {i.name: np.ctypeslib.as_array(i.bool_val)[:i.n_bool].astype(np.int32) for i in self.order}, states))

@@ -9,7 +9,7 @@ workers) never load a half-written library.  :class:`CStepper` lays a system's
 instances out as the C structures and runs steps.
 
 The library calls no Python and takes no lock: it is loaded with :class:`ctypes.CDLL`, which releases the
-interpreter lock around each call, and each FMU function takes it when it runs Python (fmi/native/fmu_shim.c).
+interpreter lock around each call, and each FMU function takes it when it runs Python (fmi/native/shim_python.c).
 """
 from __future__ import annotations
 
@@ -143,7 +143,8 @@ def _address(function) -> int:
 
 
 class CStepper:
-    """A system's instances (master.py's ``_Instance``, their buffers prepared) as stepper.c's structures.
+    """A system's instances (:class:`~.fmi2_instance.Fmi2Instance`, their buffers prepared) as stepper.c's
+    structures.
 
     ``order`` is the stepping order; ``sources[i]`` lists, for instance i, (its source's output buffer, the
     index in it, the index in instance i's input buffer) per connection.  Rows are row_width doubles: each
@@ -206,8 +207,8 @@ class CStepper:
         return self.function_names[self.failure.component][self.failure.function]
 
     def report_termination(self, i: int, inst) -> None:
-        """What the last fmi3DoStep of component ``i`` said of terminating, into its instance (master.py
-        ``_Instance3.terminated_at`` reads it); FMI 2.0 instances are asked after the step."""
+        """What the last fmi3DoStep of component ``i`` said of terminating, into its instance
+        (:meth:`~.fmi3_instance.Fmi3Instance.terminated_at` reads it); FMI 2.0 instances are asked after the step."""
         c = self.components[i]
         if c.fmi3:
             inst.step_flags[1], inst.last_time.value = c.terminate, c.last_successful_time

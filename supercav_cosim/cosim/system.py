@@ -1,6 +1,6 @@
 """A co-simulation system as data: components (FMU instances with parameter values) and connections.
 
-This is what an SSP's SystemStructure.ssd holds, and what :func:`~.master.run_system` runs.
+This is what an SSP's SystemStructure.ssd holds, and what :func:`~.execution.run_system` runs.
 """
 from __future__ import annotations
 

@@ -2,20 +2,22 @@
 
 An FMU is built by pythonfmu from its slave and then completed:
 
-* the code that runs inside the FMU is ``model/`` copied whole, plus the slave base ``fmi/slave.py``, in
+* the code that runs inside the FMU is ``model/`` copied whole, plus the slave base (:data:`SLAVE_FILES`), in
   ``resources/`` under a package name that carries the model and a hash of the sources
   (``_supercav_<model>_<hash>``); the slave module gets the same suffix, and its ``supercav_cosim`` imports
   are renamed to that package (the only rewriting: the vendored modules import each other relatively).  So
   two FMUs, FMUs of different builds, and a host that has ``supercav_cosim`` imported itself never share
   module objects (a package shared by name would keep the search path of the first FMU loaded, which a host
   may already have deleted);
-* ``binaries/linux64/<id>.so`` (FMI 3.0: ``binaries/x86_64-linux/``) is the native runtime
-  (``native/fmu_shim.c``) that makes libpython available to any host and forwards to pythonfmu's export
+* ``binaries/linux64/<id>.so`` (FMI 3.0: ``binaries/x86_64-linux/``) is the native shim
+  (``native/shim_*.c``) that makes libpython available to any host and forwards to pythonfmu's export
   library, which sits beside it as ``<id>-pythonfmu.so``, linked with the version's function table
-  (``native/fmi2_functions.c``, ``native/fmi3_functions.c``); ``resources/python.cfg`` names the interpreter
-  the runtime loads;
-* modelDescription.xml is completed from the block's declarations (:mod:`.model_description`), or for FMI 3.0
-  written from them (:mod:`.model_description3`).
+  (``native/fmi2_*.c``, ``native/fmi3_*.c``); ``resources/python.cfg`` names the interpreter
+  the shim loads (the FMU's runtime: :mod:`.runtime`);
+* modelDescription.xml (:mod:`.fmi2_description`, or for FMI 3.0 :mod:`.fmi3_description`) and
+  ``resources/variables.tsv``, the native shim's table, are rendered from one table of the block's variables
+  (:mod:`.variables`), which the slave also registers with pythonfmu; the build checks that pythonfmu's own
+  modelDescription.xml (discarded) lists the same variables.
 """
 from __future__ import annotations
 
@@ -36,27 +38,31 @@ from typing import Iterable
 from .. import __version__
 from . import runtime as runtimes
 from .errors import BuildError
-from .model_description import complete_model_description
-from .model_description3 import model_description3
-from .slave import AUTHOR, LICENSE, LOG_CATEGORIES, PLATFORMS
+from .fmi2_description import model_description2, registered_variables
+from .fmi3_description import model_description3
+from .slave import PLATFORMS
+from .variables import has_events, native_table, variables
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 MODEL_DIR = PACKAGE_DIR / "model"
 NATIVE_DIR = Path(__file__).resolve().parent / "native"
-#: the FMU runtime (interpreter loader, Python bridge, C-side values, state header: native/shim.h)
-SHIM_SOURCE = NATIVE_DIR / "fmu_shim.c"
-#: the function table and state machine of each FMI version, linked with the runtime into the FMU's binary
-FUNCTION_TABLES = {2: NATIVE_DIR / "fmi2_functions.c", 3: NATIVE_DIR / "fmi3_functions.c"}
+#: the native shim, a file per job (interpreter loading, the Python bridge, logging, instances, values, serialized
+#: states: native/shim.h says what the function tables call)
+SHIM_SOURCES = sorted(NATIVE_DIR.glob("shim_*.c"))
+#: the function table and state machine of each FMI version, linked with the shim into the FMU's binary
+FUNCTION_TABLES = {2: sorted(NATIVE_DIR.glob("fmi2_*.c")), 3: sorted(NATIVE_DIR.glob("fmi3_*.c"))}
 #: the FMI versions an FMU can be built for, and each one's platform folder for Linux x86-64 (the slave's, which
 #: finds the runtime there)
 FMI_VERSIONS = (2, 3)
 PLATFORM_FOLDERS = dict(zip(FMI_VERSIONS, PLATFORMS))
 #: what runs inside an FMU besides model/: the package markers and the slave base
-RUNTIME_FILES = ["__init__.py", "fmi/__init__.py", "fmi/slave.py"]
+SLAVE_FILES = ["__init__.py", "fmi/__init__.py", "fmi/slave.py", "fmi/slave_states.py", "fmi/state_machine.py",
+               "fmi/variables.py"]
 #: the build's own code: a change to it changes what an FMU contains
 BUILD_FILES = [Path(__file__).resolve(), *(Path(__file__).resolve().parent / name for name in
-                                            ("model_description.py", "runtime.py", "model_description3.py")),
-               SHIM_SOURCE, *FUNCTION_TABLES.values(), NATIVE_DIR / "shim.h"]
+                                            ("fmi2_description.py", "fmi3_description.py", "runtime.py")),
+               *SHIM_SOURCES, *(f for table in FUNCTION_TABLES.values() for f in table),
+               *sorted(NATIVE_DIR.glob("*.h"))]
 #: pythonfmu finds the slave class by this literal pattern in the slave module's source
 SLAVE_CLASS = re.compile(r"^class (\w+)\(\s*Fmi2Slave\s*\)\s*:", re.MULTILINE)
 #: an import line of the project's package, renamed to the vendored package
@@ -64,10 +70,11 @@ PROJECT_IMPORT = re.compile(r"^(\s*(?:from|import)\s+)supercav_cosim\b", re.MULT
 
 
 def vendored_files() -> list[tuple[Path, str]]:
-    """(source file, path inside the vendored package) of everything an FMU carries: ``model/`` whole and
-    :data:`RUNTIME_FILES`."""
-    files = [(p, f"model/{p.name}") for p in sorted(MODEL_DIR.glob("*.py"))]
-    return files + [(PACKAGE_DIR / rel, rel) for rel in RUNTIME_FILES]
+    """(source file, path inside the vendored package) of everything an FMU carries: ``model/`` whole (its laws and
+    blocks included) and :data:`SLAVE_FILES`."""
+    files = [(p, f"model/{p.relative_to(MODEL_DIR).as_posix()}") for p in sorted(MODEL_DIR.rglob("*.py"))
+             if "__pycache__" not in p.parts]
+    return files + [(PACKAGE_DIR / rel, rel) for rel in SLAVE_FILES]
 
 
 #: extra compiler flags for the native shim, and another compiler than gcc, from the environment: the
@@ -146,7 +153,7 @@ def compile_shim(dest: Path, real_library: str, fmi_version: int = 2) -> None:
     ``fmi_version`` (:data:`FUNCTION_TABLES`), which with the runtime's Python module is all it exports (the
     runtime's functions are hidden: shim.h); raises :class:`BuildError`."""
     include = sysconfig.get_paths()["include"]
-    sources = [str(SHIM_SOURCE), str(FUNCTION_TABLES[fmi_version])]
+    sources = [str(p) for p in SHIM_SOURCES + FUNCTION_TABLES[fmi_version]]
     cmd = [_shim_cc(), "-shared", "-fPIC", "-O2", "-Wall", "-Werror", "-Wno-format-truncation",
            f'-DSHIM_REAL_LIBRARY="{real_library}"', *_shim_cflags(), f"-I{_fmi_headers()}", f"-I{include}",
            *sources, "-o", str(dest), "-ldl", "-lpthread"]
@@ -156,69 +163,6 @@ def compile_shim(dest: Path, real_library: str, fmi_version: int = 2) -> None:
         raise BuildError(f"{_shim_cc()} not found: it is needed to compile the FMUs' native loader") from None
     except subprocess.CalledProcessError as e:
         raise BuildError(f"compiling {' and '.join(sources)} failed: {' '.join(e.stderr.split())}") from None
-
-
-def variable_table(model_description: bytes, block: type, guid: str | None = None) -> str:
-    """resources/variables.tsv, the native shim's table of the FMU's variables: per value reference, in order,
-    its type, causality, whether it is an output with direct feedthrough, and the checks of its values
-    (``min_exclusive``, ``allow_inf``, min, max; ``-`` for no bound), and for the onset or end of a fault window
-    (``X.onset``, ``X.end`` beside a Boolean ``X.enabled``) the value reference of its ``enabled`` flag, else
-    -1 (the FMI 3.0 FMUs' events), from the block's declarations; with ``guid``, first the FMU's GUID (FMI 3.0:
-    instantiation token), which the runtime checks at instantiation."""
-    from xml.etree import ElementTree as ET
-
-    specs = {s.name: s for s in block.PARAMETERS + block.INPUTS + block.OUTPUTS}
-    rows = ["# supercav-cosim variable table 2: "
-            "vr type causality feedthrough min_exclusive allow_inf min max event name",
-            f"sampled {int(block.SAMPLED)}"] + ([f"guid {guid}"] if guid else [])
-    variables = sorted(ET.fromstring(model_description).iter("ScalarVariable"),
-                       key=lambda v: int(v.get("valueReference")))
-    vrs = {sv.get("name"): int(sv.get("valueReference")) for sv in variables}
-    for expected, sv in enumerate(variables):
-        vr, name = int(sv.get("valueReference")), sv.get("name")
-        if vr != expected or not re.fullmatch(r"[\w.\[\]]{1,127}", name):
-            raise BuildError(f"{name}: value references must run 0, 1, 2, ... and names be plain for the shim's table")
-        spec = specs[name]
-        bound = lambda x: "-" if x is None else repr(float(x))  # noqa: E731
-        rows.append("\t".join([str(vr), sv[0].tag[0], sv.get("causality"), str(int(name in block.FEEDTHROUGH)),
-                                str(int(getattr(spec, "min_exclusive", False))),
-                                str(int(getattr(spec, "allow_inf", False))),
-                                bound(spec.min), bound(spec.max), str(_window_flag(name, specs, vrs)), name]))
-    return "\n".join(rows) + "\n"
-
-
-def _window_enabled_flag(name: str, specs: dict):
-    """The ``enabled`` flag (a Boolean parameter) of the fault window whose onset or end ``name`` is, or None."""
-    stem, _, last = name.rpartition(".")
-    flag = specs.get(f"{stem}.enabled")
-    if last not in ("onset", "end") or flag is None or flag.kind is not bool or name not in specs:
-        return None
-    return flag
-
-
-def _window_flag(name: str, specs: dict, vrs: dict[str, int]) -> int:
-    """The value reference of :func:`_window_enabled_flag`, or -1."""
-    flag = _window_enabled_flag(name, specs)
-    return -1 if flag is None else vrs[flag.name]
-
-
-def has_fault_windows(block: type) -> bool:
-    """True when ``block`` declares a fault window (its FMI 3.0 FMU has event mode: fmi3_functions.c)."""
-    specs = {s.name: s for s in block.PARAMETERS}
-    return any(_window_enabled_flag(name, specs) is not None for name in specs)
-
-
-def _fmi3_description(fmi2_description: bytes, block: type, model: str, guid: str, runtime: str) -> bytes:
-    """The FMI 3.0 modelDescription.xml of the FMU whose FMI 2.0 one is ``fmi2_description``: its attributes,
-    log categories and default experiment, the block's declarations (:func:`.model_description3`)."""
-    from xml.etree import ElementTree as ET
-
-    root = ET.fromstring(fmi2_description)
-    ex = root.find("DefaultExperiment")
-    experiment = tuple(float(ex.get(k)) for k in ("startTime", "stopTime", "stepSize"))
-    return model_description3(block, model, guid, root.get("description", ""), root.get("generationTool"),
-                              __version__, AUTHOR, LICENSE, LOG_CATEGORIES, experiment,
-                              has_event_mode=has_fault_windows(block), needs_execution_tool=runtime == "system")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -252,7 +196,7 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, run
         Carry this interpreter's runtime in the FMU (:mod:`.runtime`), or record where it is on this machine.
     fmi_version : {2, 3}
         An FMI 2.0 co-simulation FMU (``binaries/linux64``), or an FMI 3.0 one (``binaries/x86_64-linux``, its
-        modelDescription.xml from :mod:`.model_description3`, the native FMI 3.0 table of
+        modelDescription.xml from :mod:`.fmi3_description`, the native FMI 3.0 table of
         ``native/fmi3_functions.c``), of the same block, declarations and value references.
 
     Returns
@@ -280,7 +224,7 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, run
     export_lib = Path(sys.modules["pythonfmu"].__file__).parent / "resources/binaries/linux64/libpythonfmu-export.so"
     package = vendored_package(model, digest)
     module = f"{slave.stem}_{digest}"
-    block = getattr(_import_module(slave, f"_supercav_build_{module}"), model).block
+    slave_class = getattr(_import_module(slave, f"_supercav_build_{module}"), model)
     with tempfile.TemporaryDirectory(prefix="supercav_build_") as tmp:
         tmp = Path(tmp)
         pkg = tmp / "src" / package  # beside the slave script: pythonfmu imports it from there
@@ -314,7 +258,7 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, run
         partial = out / f".{model}.{os.getpid()}.fmu.tmp"  # several processes may build the same FMUs
         tool = f"supercav-cosim {__version__} (PythonFMU 0.7.0)"
         try:
-            _write_fmu(raw, partial, model, block, tool, runtime, runtime_files, shim, export_lib,
+            _write_fmu(raw, partial, model, slave_class, tool, runtime, runtime_files, shim, export_lib,
                        fmu_guid(model, digest, fmi_version), fmi_version)
         except BaseException:
             partial.unlink(missing_ok=True)
@@ -323,10 +267,31 @@ def build_fmu(slave: str | Path, out: str | Path, digest: str | None = None, run
     return final
 
 
-def _write_fmu(raw: Path, partial: Path, model: str, block: type, tool: str, runtime: str,
+def model_description(slave_class: type, model: str, guid: str, tool: str, runtime: str, fmi_version: int) -> bytes:
+    """The modelDescription.xml of ``fmi_version`` of the FMU of ``slave_class`` (its block's variables table, its
+    description, author, licence, log categories and default experiment)."""
+    ex = slave_class.default_experiment
+    arguments = (variables(slave_class.block), model, guid, slave_class.description, tool, __version__,
+                 slave_class.author, slave_class.license, slave_class.log_categories,
+                 (ex.start_time, ex.stop_time, ex.step_size))
+    if fmi_version == 3:
+        return model_description3(*arguments, has_event_mode=has_events(slave_class.block),
+                                  needs_execution_tool=runtime == "system")
+    return model_description2(*arguments, needs_execution_tool=runtime == "system")
+
+
+def _check_registration(registered: bytes, block: type, model: str) -> None:
+    """pythonfmu's modelDescription.xml (written from the slave's registration) lists the table's variables, with
+    the same value references, causality and variability; raises :class:`BuildError` otherwise."""
+    table = [(v.name, v.vr, v.causality, v.variability) for v in variables(block)]
+    if registered_variables(registered) != table:
+        raise BuildError(f"{model}: the variables the slave registered with pythonfmu are not its block's table")
+
+
+def _write_fmu(raw: Path, partial: Path, model: str, slave_class: type, tool: str, runtime: str,
                runtime_files: dict[str, bytes], shim: Path, export_lib: Path, guid: str, fmi_version: int) -> None:
-    """pythonfmu's FMU ``raw`` completed: modelDescription (FMI 2.0, or FMI 3.0 in its place), the shim's
-    table, binaries, the runtime."""
+    """pythonfmu's FMU ``raw`` completed: modelDescription.xml and the shim's table from the block's variables
+    table, the binaries, the runtime."""
     platform = PLATFORM_FOLDERS[fmi_version]
     with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
@@ -335,12 +300,9 @@ def _write_fmu(raw: Path, partial: Path, model: str, block: type, tool: str, run
                 continue  # binaries replaced below: shim + export library, linux64 only
             data = zin.read(name)
             if name == "modelDescription.xml":
-                data = complete_model_description(data, block, tool, needs_execution_tool=runtime == "system",
-                                                  guid=guid, version=__version__)
-                table = variable_table(data, block, guid)
-                zout.writestr("resources/variables.tsv", table)
-                if fmi_version == 3:
-                    data = _fmi3_description(data, block, model, guid, runtime)
+                _check_registration(data, slave_class.block, model)
+                zout.writestr("resources/variables.tsv", native_table(slave_class.block, guid))
+                data = model_description(slave_class, model, guid, tool, runtime, fmi_version)
             zout.writestr(name, data)
         zout.write(shim, f"binaries/{platform}/{model}.so")
         zout.write(export_lib, f"binaries/{platform}/{model}-pythonfmu.so")

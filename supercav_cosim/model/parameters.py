@@ -17,9 +17,18 @@ from .specs import ParameterSpec, prefixed, spec_table
 
 #: Readings of the planing force (docs/MODEL.md): as printed, Dzielski-Kurdila restoring, or none.
 PLANING_MODELS = {"paper": 0, "restoring": 1, "off": 2}
-#: Control laws of the controller block: the adaptive FTC (23)+(31)+(32), conventional backstepping (23)+(25),
-#: and beyond the paper the FTC with command-filtered actuator limits (docs/MODEL.md, "Constrained FTC").
-LAWS = {"ftc": 0, "backstepping": 1, "ftc_constrained": 2, "ftc_active": 3}
+#: Control laws of the controller block, by name: the FMU's code of each (its ``law`` parameter) and what that
+#: parameter's description says of it.  Each is a class of ``model/laws/`` registered under its name
+#: (``model/laws/__init__.py``; docs/EXTENDING.md, "Adding a law").
+LAW_DECLARATIONS = {
+    "ftc": (0, "adaptive FTC (23)+(31)+(32)"),
+    "backstepping": (1, "conventional backstepping (23)+(25)"),
+    "ftc_constrained": (2, "ftc_constrained: the adaptive FTC with its command kept within the limits.* by a "
+                           "command filter (beyond the paper)"),
+    "ftc_active": (3, "ftc_active: ftc_constrained with detection and isolation of a locked actuator and "
+                      "reconfiguration to the other (beyond the paper)"),
+}
+LAWS = {name: code for name, (code, _) in LAW_DECLARATIONS.items()}
 #: Sources of the controller's reference (docs/MODEL.md, "References").
 REFERENCE_KINDS = {"external": 0, "setpoint": 1, "step": 2, "ramp": 3, "sine": 4}
 #: The two actuators of the actuator block, in the order of its inputs and outputs.
@@ -72,11 +81,9 @@ ENVELOPE_SPECS: list[ParameterSpec] = [
 
 # ---- the controller: law, gains and initial adaptive values of Section 4 ---------------------------
 GAIN_SPECS: list[ParameterSpec] = [
-    ParameterSpec("law", int, LAWS["ftc"], "Control law: 0 = adaptive FTC (23)+(31)+(32), 1 = conventional "
-                  "backstepping (23)+(25), 2 = ftc_constrained: the adaptive FTC with its command kept within the "
-                  "limits.* by a command filter (beyond the paper), 3 = ftc_active: ftc_constrained with detection and "
-                  "isolation of a locked actuator and reconfiguration to the other (beyond the paper)", min=0, max=3,
-                  choices=LAWS),
+    ParameterSpec("law", int, LAWS["ftc"], "Control law: " + ", ".join(f"{code} = {what}" for code, what in
+                                                                     LAW_DECLARATIONS.values()),
+                  min=0, max=len(LAWS) - 1, choices=LAWS),
     ParameterSpec("kappa1_1", float, 20.0, "Virtual-control gain kappa1, force channel (Eq 23)", "1/s",
                   min=0.0, min_exclusive=True),
     ParameterSpec("kappa1_2", float, 20.0, "Virtual-control gain kappa1, moment channel (Eq 23)", "1/s",
@@ -102,7 +109,7 @@ GAIN_SPECS: list[ParameterSpec] = [
                   "the reference through (s + omega_r)^3 (inf = the reference as given)", "rad/s", min=0.0,
                   min_exclusive=True, allow_inf=True),
 ]
-#: ftc_active's monitor thresholds and its reconfigured law's LQR weights (model/active.py, docs/MODEL.md)
+#: ftc_active's monitor thresholds and its reconfigured law's LQR weights (model/laws/ftc_active.py, docs/MODEL.md)
 ACTIVE_SPECS: list[ParameterSpec] = [
     ParameterSpec("fdi.residual_threshold", float, 0.008726646259971648, "ftc_active: residual |reported position "
                   "- previous command| above which an actuator's fault is detected (default 0.5 deg)", "rad",
@@ -164,8 +171,9 @@ REFERENCE_SPECS: list[ParameterSpec] = [
 def _window_specs(what: str) -> list[ParameterSpec]:
     return [
         ParameterSpec("enabled", bool, False, f"Enable the {what}"),
-        ParameterSpec("onset", float, 0.0, f"Onset time of the {what}", "s"),
-        ParameterSpec("end", float, math.inf, f"End time of the {what} (inf = permanent)", "s", allow_inf=True),
+        ParameterSpec("onset", float, 0.0, f"Onset time of the {what}", "s", window_flag="enabled"),
+        ParameterSpec("end", float, math.inf, f"End time of the {what} (inf = permanent)", "s", allow_inf=True,
+                      window_flag="enabled"),
     ]
 
 
@@ -192,8 +200,9 @@ ACTUATOR_SPECS: list[ParameterSpec] = (
                       "start it is a property of the actuator, with a later onset a fault (a slower actuator)"),
         ParameterSpec("rate", float, math.inf, "Maximum deflection rate (inf = none)", "rad/s",
                       min=0.0, min_exclusive=True, allow_inf=True),
-        ParameterSpec("onset", float, 0.0, "Onset time of the rate limit", "s"),
-        ParameterSpec("end", float, math.inf, "End time of the rate limit (inf = permanent)", "s", allow_inf=True),
+        ParameterSpec("onset", float, 0.0, "Onset time of the rate limit", "s", window_flag="enabled"),
+        ParameterSpec("end", float, math.inf, "End time of the rate limit (inf = permanent)", "s", allow_inf=True,
+                      window_flag="enabled"),
     ])
     + prefixed("effectiveness", _window_specs("multiplicative fault g(t) = offset + amplitude cos(omega t + phase) "
                                                "(Eqs 18, 41)")

@@ -22,8 +22,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, NamedTuple
 
-from .faults import Oscillation, Window, _oscillation, _window
 from .parameters import SENSOR_FAULT_SPECS, SENSOR_SIGNALS, default_field
+from .windows import Oscillation, Window, oscillation_from_values, window_from_values
 
 #: the sensor faults, in the order they are applied, each with a window
 SENSOR_FAULTS = ("scale", "bias", "drift", "noise", "freeze")
@@ -35,27 +35,27 @@ _MASK64 = (1 << 64) - 1
 class SignalFaults:
     """The faults of one measured signal (see the module docstring)."""
 
-    scale_window: Window = field(default_factory=lambda: _window(_DEFAULTS, "scale"))
+    scale_window: Window = field(default_factory=lambda: window_from_values(_DEFAULTS, "scale"))
     scale_factor: float = default_field(SENSOR_FAULT_SPECS, "scale.factor")
-    bias_window: Window = field(default_factory=lambda: _window(_DEFAULTS, "bias"))
-    bias: Oscillation = field(default_factory=lambda: _oscillation(_DEFAULTS, "bias"))
-    drift_window: Window = field(default_factory=lambda: _window(_DEFAULTS, "drift"))
+    bias_window: Window = field(default_factory=lambda: window_from_values(_DEFAULTS, "bias"))
+    bias: Oscillation = field(default_factory=lambda: oscillation_from_values(_DEFAULTS, "bias"))
+    drift_window: Window = field(default_factory=lambda: window_from_values(_DEFAULTS, "drift"))
     drift_rate: float = default_field(SENSOR_FAULT_SPECS, "drift.rate")
-    noise_window: Window = field(default_factory=lambda: _window(_DEFAULTS, "noise"))
+    noise_window: Window = field(default_factory=lambda: window_from_values(_DEFAULTS, "noise"))
     noise_std: float = default_field(SENSOR_FAULT_SPECS, "noise.std")
     noise_seed: int = default_field(SENSOR_FAULT_SPECS, "noise.seed")
-    freeze_window: Window = field(default_factory=lambda: _window(_DEFAULTS, "freeze"))
+    freeze_window: Window = field(default_factory=lambda: window_from_values(_DEFAULTS, "freeze"))
 
     @classmethod
     def from_values(cls, prefix: str, v: Mapping[str, Any]) -> "SignalFaults":
         """From checked flat values of one signal (names as in :data:`~.parameters.SENSOR_FAULT_SPECS`); errors
         name the parameter with ``prefix`` (the signal) in front."""
         p = f"{prefix}."
-        return cls(scale_window=_window(v, "scale", p), scale_factor=v["scale.factor"],
-                   bias_window=_window(v, "bias", p), bias=_oscillation(v, "bias"),
-                   drift_window=_window(v, "drift", p), drift_rate=v["drift.rate"],
-                   noise_window=_window(v, "noise", p), noise_std=v["noise.std"], noise_seed=v["noise.seed"],
-                   freeze_window=_window(v, "freeze", p))
+        return cls(scale_window=window_from_values(v, "scale", p), scale_factor=v["scale.factor"],
+                   bias_window=window_from_values(v, "bias", p), bias=oscillation_from_values(v, "bias"),
+                   drift_window=window_from_values(v, "drift", p), drift_rate=v["drift.rate"],
+                   noise_window=window_from_values(v, "noise", p), noise_std=v["noise.std"], noise_seed=v["noise.seed"],
+                   freeze_window=window_from_values(v, "freeze", p))
 
     def windows(self) -> dict[str, Window]:
         """Fault name -> window, in the order the faults are applied."""

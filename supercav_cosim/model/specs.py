@@ -44,7 +44,9 @@ class ParameterSpec:
     kind is ``float``, ``int`` or ``bool``.  ``choices`` maps the names of an enumeration to the
     integers that encode it in the FMU (FMI 2 Integer; many importers handle no Enumeration type).
     ``allow_inf`` admits +inf for a float (used where +inf means "no limit" or "never ends").
-    ``min_exclusive`` makes ``min`` a strict bound.
+    ``min_exclusive`` makes ``min`` a strict bound.  ``window_flag``, on the onset or end of a fault window, names
+    the Boolean parameter that enables the window: the time is an event source of its block (the master puts a
+    communication point on it, an FMI 3.0 FMU returns early at it; ``Block.event_sources``).
     """
 
     name: str
@@ -57,6 +59,7 @@ class ParameterSpec:
     min_exclusive: bool = False
     allow_inf: bool = False
     choices: Mapping[str, int] | None = None
+    window_flag: str | None = None
 
     def check(self, value: Any) -> Any:
         """Return ``value`` converted to this parameter's kind, or raise :class:`ParameterError`."""
@@ -145,11 +148,13 @@ def checked_values(specs: Mapping[str, ParameterSpec], values: Mapping[str, Any]
 
 
 def prefixed(prefix: str, specs: Iterable[ParameterSpec], what: str = "") -> list[ParameterSpec]:
-    """The same specs under ``prefix.name`` (e.g. the controller's ``nominal.V``)."""
+    """The same specs under ``prefix.name`` (e.g. the controller's ``nominal.V``), a window's flag with them."""
     out = []
     for s in specs:
         desc = f"{what}{s.description}" if what else s.description
-        out.append(ParameterSpec(**{**s.__dict__, "name": f"{prefix}.{s.name}", "description": desc}))
+        flag = None if s.window_flag is None else f"{prefix}.{s.window_flag}"
+        out.append(ParameterSpec(**{**s.__dict__, "name": f"{prefix}.{s.name}", "description": desc,
+                                    "window_flag": flag}))
     return out
 
 

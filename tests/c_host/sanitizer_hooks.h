@@ -10,7 +10,7 @@
 #endif
 #ifdef SANITIZER_HOOKS_ASAN
 /* Built with -fsanitize=address (tests/fmi/test_sanitizers.py): the FMU's bundled interpreter is never finalised, by
- * design (fmi/native/fmu_shim.c), so what it and pythonfmu's export library still hold at exit is not a leak
+ * design (fmi/native/shim_instances.c), so what it and pythonfmu's export library still hold at exit is not a leak
  * finding; any other leak, and every AddressSanitizer or UndefinedBehaviorSanitizer report, is. */
 const char *__lsan_default_suppressions(void);
 const char *__lsan_default_suppressions(void) { return "leak:libpython3\nleak:libpythonfmu-export\n"; }

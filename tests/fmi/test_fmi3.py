@@ -1,4 +1,4 @@
-"""The FMI 3.0 co-simulation FMUs (``build --fmi 3``: fmi/native/fmi3_functions.c over the runtime of fmu_shim.c):
+"""The FMI 3.0 co-simulation FMUs (``build --fmi 3``: fmi/native/fmi3_*.c over the shim of shim_*.c):
 complete (every FMI 3.0 function exported, nothing else of the standard), valid for FMPy, the same values as the
 FMI 2.0 FMUs, fault events with early return and event mode, and the same loop through the project's master and
 through Ecos.
@@ -19,9 +19,10 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 from paths import ROOT
 
-from supercav_cosim.build import write_system_files
-from supercav_cosim.fmi.packaging import has_fault_windows
-from supercav_cosim.run import run_scenario
+from supercav_cosim.fmi.variables import has_events
+from supercav_cosim.loop.system_files import write_system_files
+from supercav_cosim.run import write_run
+from supercav_cosim.runs.scenario_run import run_scenario
 
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
 #: every function of the FMI 3.0 standard: the function types of its header
@@ -55,7 +56,7 @@ def test_the_description_is_valid_and_honest(fmus, fmus3, model):
         "true", "true", "false")
     # event mode and early return where the block has fault windows: the actuator and sensor blocks
     events = model in ("ActuatorFaultInjector", "SensorFaultInjector")
-    assert cs.hasEventMode == cs.mightReturnEarlyFromDoStep == has_fault_windows(BLOCKS[model]) == events
+    assert cs.hasEventMode == cs.mightReturnEarlyFromDoStep == has_events(BLOCKS[model]) == events
     assert md3.guid != md2.guid   # another FMU: its twin's state is refused (tests/fmi/test_state.py)
     vrs = [v.valueReference for v in md3.modelVariables]
     assert len(set(vrs)) == len(vrs)
@@ -80,8 +81,9 @@ def test_run_with_fmi3_gives_the_fmi2_csv_bytes(fmus, fmus3, master, tmp_path):
     folders = {}
     for version, built in ((2, fmus), (3, fmus3)):
         # 10 s: the faults (from 5 s) and their recovery
-        folders[version] = run_scenario(FAULTS, tmp_path / str(version), overrides=["simulation.stop=10"],
-                                        fmu_dir=Path(built[MODELS[0]]).parent, master=master, fmi_version=version)
+        run = run_scenario(FAULTS, overrides=["simulation.stop=10"], fmu_dir=Path(built[MODELS[0]]).parent,
+                           master=master, fmi_version=version)
+        folders[version] = write_run(tmp_path / str(version), run)
     for law in ("ftc", "backstepping"):
         assert (folders[3] / f"{law}.csv").read_bytes() == (folders[2] / f"{law}.csv").read_bytes(), law
 
@@ -90,8 +92,8 @@ def test_run_with_fmi3_gives_the_fmi2_csv_bytes(fmus, fmus3, master, tmp_path):
 def test_a_divergence_is_the_same_outcome_with_fmi3(fmus, fmus3, master):
     """The paper's gains with 25 deg limits lose the vehicle: the FMI 3.0 loop reports the same divergence, at the
     same time, with the same rows (a failed fmi3DoStep, in either stepping loop)."""
-    from supercav_cosim.loop import Diverged, simulate
-    from supercav_cosim.scenario import load_scenario
+    from supercav_cosim.loop.scenario import load_scenario
+    from supercav_cosim.loop.simulation import Diverged, simulate
     scenario = load_scenario(FAULTS, ["faults.fin.u_max=0.4363", "faults.cavitator.u_max=0.4363"])
     outcomes = []
     for version, built in ((2, fmus), (3, fmus3)):
@@ -214,8 +216,8 @@ def test_ecos_runs_the_fmi3_ssp_as_the_master(fmus3):
     and gives the same numbers to rounding (measured: 2.6e-14 m)."""
     from ecospy.EcosSimulation import EcosSimulation
 
-    from supercav_cosim.loop import simulate
-    from supercav_cosim.scenario import load_scenario
+    from supercav_cosim.loop.scenario import load_scenario
+    from supercav_cosim.loop.simulation import simulate
     folder = Path(fmus3[MODELS[0]]).parent
     ssp, osp = write_system_files(folder, FAULTS, "ftc", fmi_version=3)
     assert osp is None   # libcosim reads FMI 2.0 only
@@ -239,11 +241,12 @@ def test_a_checkpoint_of_the_fmi3_loop_resumes_to_the_uninterrupted_bytes(fmus, 
     folder2, folder3 = (Path(f[MODELS[0]]).parent for f in (fmus, fmus3))
     over = ["simulation.stop=8"]
     ck = tmp_path / "ck.zip"
-    whole = run_scenario(FAULTS, tmp_path / "whole", overrides=over, fmu_dir=folder3, fmi_version=3,
-                         checkpoint=(ck, 6.5))
-    resumed = run_scenario(FAULTS, tmp_path / "resumed", overrides=over, fmu_dir=folder3, fmi_version=3, resume=ck)
+    whole = write_run(tmp_path / "whole", run_scenario(FAULTS, overrides=over, fmu_dir=folder3, fmi_version=3,
+                                                       checkpoint=(ck, 6.5)), checkpoint=ck)
+    resumed = write_run(tmp_path / "resumed", run_scenario(FAULTS, overrides=over, fmu_dir=folder3, fmi_version=3,
+                                                           resume=ck))
     for law in ("ftc", "backstepping"):
         assert (resumed / f"{law}.csv").read_bytes() == (whole / f"{law}.csv").read_bytes(), law
     with pytest.raises(CheckpointError, match="another build"):
-        run_scenario(FAULTS, tmp_path / "fmi2", overrides=over, fmu_dir=folder2, fmi_version=2, resume=ck)
+        write_run(tmp_path / "fmi2", run_scenario(FAULTS, overrides=over, fmu_dir=folder2, fmi_version=2, resume=ck))
     assert not (tmp_path / "fmi2").exists()

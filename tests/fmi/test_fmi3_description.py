@@ -1,19 +1,20 @@
-"""The FMI 3.0 modelDescription.xml of each block (supercav_cosim/fmi/model_description3.py, issue 22's first
-part): valid against the FMI 3.0 schema (fmpy's validation), value references unique with one independent
+"""The FMI 3.0 modelDescription.xml of each block (supercav_cosim/fmi/fmi3_description.py, from the block's
+variables table): valid against the FMI 3.0 schema (fmpy's validation), value references unique with one independent
 variable, and the same declarations as the FMI 2.0 FMU built from the same block."""
 import pytest
 from fmi_helpers import BLOCKS, MODELS
 from fmpy import read_model_description
 
 from supercav_cosim import __version__
-from supercav_cosim.fmi.model_description3 import model_description3
+from supercav_cosim.fmi.fmi3_description import model_description3
 from supercav_cosim.fmi.slave import AUTHOR, LICENSE, LOG_CATEGORIES
+from supercav_cosim.fmi.variables import variables
 
 TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 
 
 def _fmi3(model, tmp_path, **kw):
-    xml = model_description3(BLOCKS[model], model, "{6e3b4f4c-0000-4000-8000-000000000000}", "a test",
+    xml = model_description3(variables(BLOCKS[model]), model, "{6e3b4f4c-0000-4000-8000-000000000000}", "a test",
                              "supercav-cosim", __version__, AUTHOR, LICENSE, LOG_CATEGORIES, (0.0, 20.0, 1e-3), **kw)
     path = tmp_path / "modelDescription.xml"
     path.write_bytes(xml)

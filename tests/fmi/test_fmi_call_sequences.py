@@ -10,8 +10,8 @@ from fmpy import extract, read_model_description
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from supercav_cosim.cosim.fmi2 import FMI2_DISCARD, FMI2_ERROR, FMI2_OK
-from supercav_cosim.fmi.slave import FIXED_PARAMETER_MODES, FMI2_LEGAL
+from supercav_cosim.cosim.status import FMI2_DISCARD, FMI2_ERROR, FMI2_OK
+from supercav_cosim.fmi.state_machine import FIXED_PARAMETER_MODES, FMI2_LEGAL
 from supercav_cosim.model.specs import real_value_error
 
 VALUES = st.one_of(st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, 0.0, -0.0, 1.0, -1.0]),

@@ -9,7 +9,7 @@ import pytest
 from fmi_helpers import FMI_VERSIONS, MODELS, Instance, Instance3
 from paths import ROOT
 
-from supercav_cosim.cosim.fmi2 import FMI2_DISCARD, FMI2_ERROR, FMI2_OK
+from supercav_cosim.cosim.status import FMI2_DISCARD, FMI2_ERROR, FMI2_OK
 from supercav_cosim.model.plant import Envelope, rk4_step_in_envelope
 from supercav_cosim.model.specs import EnvelopeError
 from supercav_cosim.model.vehicle import VehicleParams
@@ -296,7 +296,7 @@ def _c_state_table() -> tuple[list[str], dict[str, tuple[int, ...]]]:
 def test_the_c_state_table_is_the_declared_one():
     """The FMI 2.0 state table is declared once (fmi/slave.py FMI2_LEGAL); the C side's masks are held to it:
     a mask widened or narrowed in fmi2_functions.c, or a function left out of either, fails here."""
-    from supercav_cosim.fmi.slave import FMI2_LEGAL, MODES
+    from supercav_cosim.fmi.state_machine import FMI2_LEGAL, MODES
     names, table = _c_state_table()
     assert [n.removeprefix("SHIM_") for n in names] == ["INSTANTIATED", "INITIALIZATION", "STEP_COMPLETE", "ERROR",
                                                          "TERMINATED", "STEP_FAILED"]

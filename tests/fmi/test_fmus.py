@@ -15,12 +15,12 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from paths import ROOT
 
-from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
-from supercav_cosim.loop import simulate
-from supercav_cosim.loop_fmus import fmus_are_current
+from supercav_cosim.cosim.status import FMI2_ERROR, FMI2_OK
+from supercav_cosim.loop.fmus import fmus_are_current
+from supercav_cosim.loop.scenario import load_scenario
+from supercav_cosim.loop.simulation import simulate
 from supercav_cosim.model.plant import rk4_step
 from supercav_cosim.model.vehicle import VehicleParams
-from supercav_cosim.scenario import load_scenario
 
 
 @pytest.mark.parametrize("model", MODELS)

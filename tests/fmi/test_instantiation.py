@@ -7,7 +7,7 @@ import pytest
 from fmi_helpers import FMI_VERSIONS, Instance, Instance3
 from fmpy import extract, read_model_description
 
-from supercav_cosim.cosim.fmi2 import FMI2_OK
+from supercav_cosim.cosim.status import FMI2_OK
 
 # ---------------------------------------------------------------------------------------------
 # Memory

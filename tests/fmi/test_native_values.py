@@ -1,4 +1,4 @@
-"""The values the native shim keeps in C memory (fmi/native/fmu_shim.c): what fmi2Get*/fmi2Set* answer without
+"""The values the native shim keeps in C memory (fmi/native/shim_values.c): what fmi2Get*/fmi2Set* answer without
 entering Python is what the slave computes, bit for bit; a rejected value is not stored; FMU state includes
 them; instances do not share them."""
 import math
@@ -7,7 +7,7 @@ import pytest
 from fmi_helpers import BLOCKS, Instance
 from fmpy.fmi1 import FMICallException
 
-from supercav_cosim.cosim.fmi2 import FMI2_ERROR
+from supercav_cosim.cosim.status import FMI2_ERROR
 
 PARAMS = {"SupercavitatingVehicle": {"theta0": -0.0174533, "w0": 3.0, "q0": 0.0174533, "substeps": 2},
           "AdaptiveFTCController": {"reference.z": -1.0, "boundary_layer": 0.01},

@@ -16,7 +16,10 @@ from fmi_helpers import FMI_VERSIONS, MODELS
 from fmpy import extract, read_model_description
 from paths import ROOT
 
-from supercav_cosim.model.blocks import ControllerBlock, FaultBlock, PlantBlock, SensorBlock
+from supercav_cosim.model.blocks.actuator_block import ActuatorBlock
+from supercav_cosim.model.blocks.controller_block import ControllerBlock
+from supercav_cosim.model.blocks.plant_block import PlantBlock
+from supercav_cosim.model.blocks.sensor_block import SensorBlock
 
 #: per FMU: its block, parameters (Real, Integer, Boolean) and inputs set in the hosts, the outputs compared
 CASES = {
@@ -24,7 +27,7 @@ CASES = {
                                {"delta_f": 0.02, "delta_c": -0.01}),
     "AdaptiveFTCController": (ControllerBlock, {"reference.z": -1.0, "boundary_layer": 0.01},
                               {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02}),
-    "ActuatorFaultInjector": (FaultBlock, {"fin.u_max": 0.2, "cavitator.rate_limit.rate": 0.5},
+    "ActuatorFaultInjector": (ActuatorBlock, {"fin.u_max": 0.2, "cavitator.rate_limit.rate": 0.5},
                               {"delta_f_cmd": 0.5, "delta_c_cmd": -0.3}),
     "SensorFaultInjector": (SensorBlock, {"z.bias.enabled": True, "z.bias.offset": 0.1, "theta.noise.enabled": True,
                                           "theta.noise.std": 0.001, "theta.noise.seed": 7, "q.freeze.enabled": True,
@@ -198,9 +201,9 @@ def test_fmpy_simulate_ssp_gets_the_scenario_from_the_shipped_parameter_set(fmus
     from fmpy.ssp.simulation import simulate_ssp
     from fmpy.ssp.ssd import read_ssv
 
-    from supercav_cosim.build import write_system_files
-    from supercav_cosim.loop import simulate
-    from supercav_cosim.scenario import load_scenario
+    from supercav_cosim.loop.scenario import load_scenario
+    from supercav_cosim.loop.simulation import simulate
+    from supercav_cosim.loop.system_files import write_system_files
 
     fmu_dir = Path(fmus["SupercavitatingVehicle"]).parent
     scenario = ROOT / "scenarios" / "paper_step_faults.toml"

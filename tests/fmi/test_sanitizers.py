@@ -37,7 +37,7 @@ REPORTS = ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:", 
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
     """The loop's FMUs with a sanitized shim (another build: another GUID)."""
-    from supercav_cosim.loop_fmus import build_fmus
+    from supercav_cosim.loop.fmus import build_fmus
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv(SHIM_CFLAGS_VARIABLE, " ".join(SANITIZE))
         return build_fmus(tmp_path_factory.mktemp("sanitized_fmus"))
@@ -46,7 +46,7 @@ def fmus(tmp_path_factory):
 @pytest.fixture(scope="module")
 def fmus3(tmp_path_factory):
     """The FMI 3.0 FMUs with a sanitized shim."""
-    from supercav_cosim.loop_fmus import build_fmus
+    from supercav_cosim.loop.fmus import build_fmus
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv(SHIM_CFLAGS_VARIABLE, " ".join(SANITIZE))
         return build_fmus(tmp_path_factory.mktemp("sanitized_fmus3"), fmi_version=3)

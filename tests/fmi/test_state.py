@@ -1,4 +1,4 @@
-"""Serialized FMU states as untrusted input (fmu_shim.c "serialized FMU states", fmi/slave.py _checked_state):
+"""Serialized FMU states as untrusted input (fmi/native/shim_states.c, fmi/slave_states.py _checked_state):
 every bad state is refused by fmi2DeSerializeFMUstate (fmi3DeserializeFMUState) with fmi2Error (fmi3Error) and
 a message naming what is wrong, never fatal, and the instance is exactly as it was; a state of the other version's
 twin is refused; a good state restored in another process continues bit for bit."""
@@ -13,9 +13,9 @@ from fmi_helpers import FMI_VERSIONS, MODELS, Instance, Instance3
 from fmpy import read_model_description
 from paths import ROOT
 
-from supercav_cosim.cosim.fmi2 import FMI2_ERROR, FMI2_OK
+from supercav_cosim.cosim.status import FMI2_ERROR, FMI2_OK
 
-HEADER = 104   # fmu_shim.c STATE_HEADER_BYTES
+HEADER = 104   # shim_states.c STATE_HEADER_BYTES
 INPUTS = {"SupercavitatingVehicle": {"delta_f": 0.02, "delta_c": -0.01},
           "AdaptiveFTCController": {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02},
           "ActuatorFaultInjector": {"delta_f_cmd": 0.05, "delta_c_cmd": -0.03},
@@ -31,7 +31,7 @@ def fnv1a64(data: bytes) -> int:
 
 
 def with_header(payload: bytes, guid: str, fmt: int = 1) -> bytes:
-    """A state's bytes as fmu_shim.c writes them (its layout comment), around any payload."""
+    """A state's bytes as shim_states.c writes them (its layout comment), around any payload."""
     return (b"supercav-state\n\0" + struct.pack("<IIQQ", fmt, 0, len(payload), fnv1a64(payload))
             + guid.encode().ljust(64, b"\0") + payload)
 

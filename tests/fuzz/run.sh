@@ -26,7 +26,7 @@ findings=0
 for version in 2 3; do
     harness="$( [ "$version" = 2 ] && echo fmi_fuzz || echo fmi3_fuzz )"
     SUPERCAV_SHIM_CC="$clang" SUPERCAV_SHIM_CFLAGS="-Wno-unknown-warning-option -fsanitize=fuzzer-no-link ${sanitize}" \
-        "$python" -c "import sys; from supercav_cosim.loop_fmus import build_fmus; build_fmus(sys.argv[1], fmi_version=$version)" \
+        "$python" -c "import sys; from supercav_cosim.loop.fmus import build_fmus; build_fmus(sys.argv[1], fmi_version=$version)" \
         "$work/fmi$version"
     "$clang" -O1 -fsanitize=fuzzer ${sanitize} -I"$headers" "$here/$harness.c" -o "$work/$harness" -ldl
     for fmu in "$work/fmi$version"/*.fmu; do

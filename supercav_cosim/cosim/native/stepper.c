@@ -1,6 +1,6 @@
 /*
  * The co-simulation master's stepping loop in C, for a system of FMI 2.0 and FMI 3.0 co-simulation FMUs
- * (supercav_cosim/cosim/stepper.py builds it, caches it and drives it; master.py's Python loop is the
+ * (supercav_cosim/cosim/stepper.py builds it, caches it and drives it; execution.py's Python loop is the
  * reference it must match byte for byte).
  *
  * It knows no model: each component is an instance with its FMI functions (taken from the FMU's shared
@@ -10,7 +10,7 @@
  * component, the function and the step.  It takes no lock and calls no Python: the FMUs' own functions take
  * the interpreter lock when they need it, so the caller releases it (ctypes.CDLL does).
  *
- * The schedule and the record are those of master.py's module docstring: Gauss-Seidel steps the components
+ * The schedule and the record are those of algorithm.py and observer.py: Gauss-Seidel steps the components
  * in order, each on the latest outputs; Jacobi steps all of them on the outputs of the previous communication
  * point.  A continuous component is recorded with its values at the start of the step (the values read after
  * its previous step, its direct-feedthrough outputs read again after the new inputs are set); a sampled one
@@ -33,7 +33,7 @@ typedef int (*do_step3_fn)(void *, double, double, bool, bool *, bool *, bool *,
 
 enum { FMI2_WARNING = 1 };
 
-/* what failed; the function codes index each instance's STEP_FUNCTIONS (master.py) */
+/* what failed; the function codes index each instance's STEP_FUNCTIONS (fmi2_instance.py, fmi3_instance.py) */
 enum { FN_SET_REAL = 0, FN_GET_REAL = 1, FN_GET_BOOLEAN = 2, FN_DO_STEP = 3 };
 
 typedef struct {
@@ -212,7 +212,7 @@ static void store_row(const stepper_component *cs, size_t n, double *row) {
  * Run the steps k0 .. k1-1 of the communication grid (grid[k] to grid[k+1]), storing row k (row_width
  * doubles at rows + k * row_width) after step k.  Returns the number of steps done; if that is short of
  * k1 - k0, *failure says which component's which function failed at which step, and the row of that step
- * holds the values the record buffers had when it failed (as master.py's loop stores it).
+ * holds the values the record buffers had when it failed (as the Python loop's observer fills it: observer.py).
  */
 size_t stepper_run(stepper_component *cs, size_t n, int jacobi, const double *grid, size_t k0, size_t k1,
                    double *rows, size_t row_width, stepper_failure *failure) {

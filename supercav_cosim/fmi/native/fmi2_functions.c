@@ -1,8 +1,8 @@
 /*
  * supercav-cosim FMI 2.0 co-simulation interface: the FMI 2.0 function table and its state machine (as the
- * Modelica Reference-FMUs' fmi2Functions.c: the states in which each call is legal), over the FMU runtime of
- * fmu_shim.c (shim.h), with which it is linked into an FMI 2.0 FMU's binary.  Each function checks the call
- * against the table and hands it to the runtime.
+ * Modelica Reference-FMUs' fmi2Functions.c: the states in which each call is legal), over the native shim of
+ * the shim_*.c files (shim.h), with which it is linked into an FMI 2.0 FMU's binary.  Each function checks the call
+ * against the table and hands it to the shim.
  */
 #include "fmi2Functions.h"
 #include "shim.h"

@@ -1,11 +1,50 @@
 /*
- * The FMU runtime (fmu_shim.c: the interpreter loader, the Python bridge, the C-side value cache and the
- * serialized-state header), as the two function tables see it: fmi2_functions.c (FMI 2.0) and fmi3_functions.c
- * (FMI 3.0), each linked with the runtime into an FMU's binary.  A table checks that a call is legal in its own
- * state machine, then calls the runtime, which does the work and names `function` (the table's name of the
+ * supercav-cosim's native shim: the FMU's binary, in front of pythonfmu's export library, with one function
+ * table linked to it: fmi2_functions.c for an FMI 2.0 FMU, fmi3_functions.c (with fmi3_values.c and
+ * fmi3_unsupported.c) for an FMI 3.0 one (as the Reference-FMUs keep each version's functions and state machine in
+ * files of their own).  The tables call the functions of this header, which are hidden: the binary exports the
+ * table's FMI functions and the shim's Python module.
+ *
+ * Why: pythonfmu's export library does not link libpython; it expects libpython's symbols to be in the
+ * process already (true in a Python host, false in a C/C++ host, where dlopen fails with
+ * "undefined symbol: _Py_NoneStruct").  This shim
+ *   1. makes a libpython available with RTLD_GLOBAL (so Python's extension modules resolve too), unless the
+ *      process already has one;
+ *   2. initialises the interpreter with an explicit home (isolated: no PYTHONHOME/PYTHONPATH, no user site,
+ *      no signal handlers) unless it is already initialised, and releases the GIL;
+ *   3. loads the real export library from the FMU's binaries folder and forwards to it what is not done here;
+ *   4. wraps the host's logger: messages are formatted safely, honour the debug logging and its categories
+ *      (errors are always passed on), and a call during which the slave logged an error returns fmi2Error;
+ *   5. keeps every variable's value in C memory, one buffer of doubles per instance indexed by value
+ *      reference, shared with the Python slave (which gets it as a memoryview from this library's Python
+ *      module _supercav_shim while it is constructed).  fmi2Get* and fmi2Set* are answered from it, with the
+ *      slave's checks (resources/variables.tsv, written by the build, gives each variable's type, causality,
+ *      bounds and name), without entering Python; only an fmi2Get* of an output that the inputs or parameters
+ *      set since the last computation may have changed goes on to Python, once;
+ *   6. gives each host thread that calls into Python a thread state of its own that outlives the call, so a
+ *      worker thread (libcosim, Ecos) pays for taking the GIL, not for creating and destroying a thread state.
+ *
+ * Compiled by the build (supercav_cosim/fmi/packaging.py) against the building interpreter's Python.h; the interpreter to load is
+ * read from resources/python.cfg (lines "libpython=..." and "home=..."), overridable with the environment
+ * variables SUPERCAV_FMU_LIBPYTHON and SUPERCAV_FMU_PYTHONHOME.
+ *
+ * The shim's files, one per job (what they share: shim_internal.h):
+ *   shim_interpreter.c     1, 2: resources/python.cfg, a libpython in the process, the interpreter initialised
+ *   shim_export_library.c  3: pythonfmu's export library loaded, once per process; its entry points (real_fmi2*)
+ *   shim_logging.c         4: the host's logger wrapped; the debug logging and its categories
+ *   shim_variables.c       resources/variables.tsv: the variables' types, causalities, bounds, names, fault events
+ *   shim_python.c          5, 6: the Python module _supercav_shim, the direct calls of the slave, the GIL and the
+ *                          threads' states
+ *   shim_instances.c       instantiate and free: the resource location, the GUID, the pool of freed instances
+ *   shim_lifecycle.c       the states and the calls that change them, the step, FMI 2.0's status queries
+ *   shim_values.c          5: fmi2Get* and fmi2Set* from the value buffer
+ *   shim_states.c          FMU states: the live-handle registry and the serialized-state header
+ *
+ * This header is the shim as the two function tables see it.  A table checks that a call is legal in its own
+ * state machine, then calls the shim, which does the work and names `function` (the table's name of the
  * call) in what it logs.  Nothing here is exported from the binary.
  *
- * The runtime's instance (void *) is created with the host's FMI 2.0-style callbacks: the FMI 3.0 table gives it
+ * The shim's instance (void *) is created with the host's FMI 2.0-style callbacks: the FMI 3.0 table gives it
  * a logger that passes the messages on to its host's log callback.  Statuses are fmi2Status values, which are
  * FMI 3.0's too (OK, Warning, Discard, Error, Fatal).
  */

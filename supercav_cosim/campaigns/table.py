@@ -1,0 +1,75 @@
+"""A campaign's table ``cases.csv``: a row per case and law, the case's values and its law's metrics flattened
+into columns (``max_abs_error[12,20].z``, ``lock.fin.isolation_time``, ...), and whether it succeeded."""
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+from typing import Any, Mapping
+
+from ..loop.scenario import SIGNALS
+from .cases import case_id
+from .schema import Campaign
+
+
+def _flatten(law_metrics: Mapping[str, Any]) -> dict[str, Any]:
+    row: dict[str, Any] = {"fault_onset": law_metrics.get("fault_onset")}
+    for fault, onset in (law_metrics.get("fault_onsets") or {}).items():  # fault_onset.faults.fin.bias: each fault's
+        row[f"fault_onset.{fault}"] = onset
+    for key in ("final_error", "iae", "recovery_time", "peak_deflection"):
+        for s, v in (law_metrics.get(key) or {}).items():
+            row[f"{key}.{s}"] = v
+    for s, v in law_metrics.get("max_abs_error_run", {}).items():  # max_abs_error.z: the whole run
+        row[f"max_abs_error.{s}"] = v
+    for column, quality in (law_metrics.get("commands") or {}).items():  # total_variation[0,2].controller.delta_f_cmd
+        for w in [None] + quality["windows"]:
+            q, where = (quality, "") if w is None else (w, f"[{w['window'][0]:g},{w['window'][1]:g}]")
+            for key in ("total_variation", "time_at_rate_limit", "time_at_magnitude_limit"):
+                row[f"{key}{where}.{column}"] = q[key]
+    for w in law_metrics.get("max_abs_error", []):
+        for s in SIGNALS:
+            row[f"max_abs_error[{w['window'][0]:g},{w['window'][1]:g}].{s}"] = w.get(s)
+    locks = law_metrics.get("locks") or {}
+    if "false_isolations" in locks:  # lock.fin.isolation_time ...; feasible: level flight holdable through every lock
+        row["false_isolations"] = locks["false_isolations"]
+        row["feasible"] = all(v["feasible"] for k, v in locks.items() if k != "false_isolations")
+        row["trim_exists"] = all(v["trim_exists"] for k, v in locks.items() if k != "false_isolations")
+        for actuator, lock in locks.items():
+            if actuator != "false_isolations":
+                for key, v in lock.items():
+                    row[f"lock.{actuator}.{key}"] = v
+    return row
+
+
+def case_rows(campaign: Campaign, out: Path, values: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The cases.csv rows of one case (a row per law), from its files."""
+    cid = case_id(values)
+    base = {"case": cid, **{k: values.get(k) for k in campaign.varied}}  # a sweep case sets one key
+    metrics_file = out / "cases" / cid / "metrics.json"
+    if not metrics_file.is_file():
+        return [{**base, "law": law, "outcome": "error", "success": False} for law in campaign.laws]
+    m = json.loads(metrics_file.read_text(encoding="utf-8"))
+    rows = []
+    for law in campaign.laws:
+        lm = m["laws"][law]
+        flat = _flatten(lm)
+        ok = lm["outcome"] == "ok" and all(b.holds(flat.get(b.column)) for b in campaign.success)
+        rows.append({**base, "law": law, "outcome": lm["outcome"], "success": ok, **flat})
+    return rows
+
+
+def write_table(campaign: Campaign, out: Path, all_cases: list[dict[str, Any]]) -> Path:
+    """DIR/cases.csv from the case folders, written atomically."""
+    rows = [r for values in all_cases for r in case_rows(campaign, out, values)]
+    fields = ["case", "law", *campaign.varied, "outcome", "success"]
+    for r in rows:
+        fields += [k for k in r if k not in fields]
+    partial = out / ".cases.csv.tmp"
+    with open(partial, "w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, fieldnames=fields, restval="")
+        w.writeheader()
+        w.writerows({k: ("" if v is None else str(v).lower() if isinstance(v, bool) else v) for k, v in r.items()}
+                    for r in rows)
+    os.replace(partial, out / "cases.csv")
+    return out / "cases.csv"

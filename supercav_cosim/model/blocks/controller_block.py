@@ -1,0 +1,172 @@
+"""The controller block: the reference (built in or on inputs, through the prefilter) and a control law of
+``model/laws/`` (its ``law`` parameter names it), sampled: at the start of each step it reads the measured states,
+the reference and the servos' reported positions, computes the command and holds it over the step."""
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+from ..laws import REGISTRY, law_class
+from ..laws.law import ActuatorLimits, ControlGains, ControllerConfig
+from ..nominal import NominalModel
+from ..parameters import GAIN_SPECS, LIMIT_SPECS, NOMINAL_OPTION_SPECS, REFERENCE_SPECS, VEHICLE_SPECS
+from ..reference import (
+    ReferenceConfig,
+    RefSample,
+    ShapedReference,
+    external_sample,
+    shaped_sample,
+    shaping_advance,
+    shaping_start,
+)
+from ..specs import SignalSpec, checked_values, prefixed, unprefixed
+from ..vehicle import VehicleParams
+from .block import Block
+
+_EXTERNAL = "(reference.kind = external)"
+
+
+def _laws_own_parameters() -> list:
+    """Every registered law's own parameters, in the registry's order, each once."""
+    seen, out = set(), []
+    for law in REGISTRY.values():
+        for spec in law.PARAMETERS:
+            if spec.name not in seen:
+                seen.add(spec.name)
+                out.append(spec)
+    return out
+
+
+class ControllerBlock(Block):
+    """Sampled controller: at the start of each step it reads the states and the reference, computes u and
+    holds it over the step (zero-order hold); the law's memory (rho_hat of (32), the filter's) is integrated over
+    the step."""
+
+    PARAMETERS = (GAIN_SPECS + _laws_own_parameters()
+                  + prefixed("limits", prefixed("fin", LIMIT_SPECS, what="Fin: ")
+                             + prefixed("cavitator", LIMIT_SPECS, what="Cavitator: "))
+                  + prefixed("nominal", VEHICLE_SPECS + NOMINAL_OPTION_SPECS, what="Nominal model: ")
+                  + prefixed("reference", REFERENCE_SPECS, what="Reference: "))
+    INPUTS = [
+        SignalSpec("z", "Measured depth z", "m"),
+        SignalSpec("theta", "Measured pitch angle theta", "rad"),
+        SignalSpec("w", "Measured body-z velocity w", "m/s"),
+        SignalSpec("q", "Measured pitch rate q", "rad/s"),
+        SignalSpec("z_ref", f"External reference z_d {_EXTERNAL}", "m"),
+        SignalSpec("theta_ref", f"External reference theta_d {_EXTERNAL}", "rad"),
+        SignalSpec("w_ref", f"External reference w_d {_EXTERNAL}", "m/s"),
+        SignalSpec("q_ref", f"External reference q_d {_EXTERNAL}", "rad/s"),
+        SignalSpec("z_ref_dot", f"External reference dz_d/dt {_EXTERNAL}", "m/s"),
+        SignalSpec("theta_ref_dot", f"External reference dtheta_d/dt {_EXTERNAL}", "rad/s"),
+        SignalSpec("z_ref_ddot", f"External reference d2z_d/dt2 {_EXTERNAL}", "m/s2"),
+        SignalSpec("theta_ref_ddot", f"External reference d2theta_d/dt2 {_EXTERNAL}", "rad/s2"),
+        SignalSpec("w_ref_dot", f"External reference dw_d/dt {_EXTERNAL}", "m/s2"),
+        SignalSpec("q_ref_dot", f"External reference dq_d/dt {_EXTERNAL}", "rad/s2"),
+        SignalSpec("delta_f_meas", "Fin position the servo reports, from the previous sample (ftc_active's monitor; "
+                   "unused by the other laws)", "rad"),
+        SignalSpec("delta_c_meas", "Cavitator position the servo reports, from the previous sample (ftc_active's "
+                   "monitor; unused by the other laws)", "rad"),
+    ]
+    OUTPUTS = [
+        SignalSpec("delta_f_cmd", "Commanded fin deflection u_1 (Eq 25 or 31), held over the step", "rad"),
+        SignalSpec("delta_c_cmd", "Commanded cavitator deflection u_2 (Eq 25 or 31), held over the step", "rad"),
+        SignalSpec("rho_hat_1", "Estimated uncertainty bound rho_hat_1 at the sample (Eq 32)", "m/s2"),
+        SignalSpec("rho_hat_2", "Estimated uncertainty bound rho_hat_2 at the sample (Eq 32)", "rad/s2"),
+        SignalSpec("epsilon", "Adaptive gain epsilon(t) at the sample (Eq 32)", "1/s"),
+        SignalSpec("e1_1", "Virtual tracking error e1 = z - z_d (Eq 21)", "m"),
+        SignalSpec("e1_2", "Virtual tracking error e1 = theta - theta_d (Eq 21)", "rad"),
+        SignalSpec("e2_1", "Virtual tracking error e2 = w - w_d - xi_1 (Eq 21)", "m/s"),
+        SignalSpec("e2_2", "Virtual tracking error e2 = q - q_d - xi_2 (Eq 21)", "rad/s"),
+        SignalSpec("z_d", "Depth reference in use at the sample", "m"),
+        SignalSpec("theta_d", "Pitch reference in use at the sample", "rad"),
+        SignalSpec("w_d", "Body-z velocity reference in use at the sample", "m/s"),
+        SignalSpec("q_d", "Pitch-rate reference in use at the sample", "rad/s"),
+        SignalSpec("delta_f_law", "Fin command u_1 of the law before the command filter (ftc_constrained; "
+                   "delta_f_cmd for the other laws)", "rad"),
+        SignalSpec("delta_c_law", "Cavitator command u_2 of the law before the command filter (ftc_constrained; "
+                   "delta_c_cmd for the other laws)", "rad"),
+        SignalSpec("chi1_1", "Compensation state chi1 of the depth error at the sample (ftc_constrained; 0 "
+                   "otherwise)", "m"),
+        SignalSpec("chi1_2", "Compensation state chi1 of the pitch error at the sample (ftc_constrained; 0 "
+                   "otherwise)", "rad"),
+        SignalSpec("chi2_1", "Compensation state chi2 of e2_1 at the sample (ftc_constrained; 0 otherwise)", "m/s"),
+        SignalSpec("chi2_2", "Compensation state chi2 of e2_2 at the sample (ftc_constrained; 0 otherwise)",
+                   "rad/s"),
+        SignalSpec("fin_residual", "ftc_active: |reported fin position - previous fin command| at the sample (0 "
+                   "for the other laws)", "rad"),
+        SignalSpec("cavitator_residual", "ftc_active: |reported cavitator position - previous cavitator command| at "
+                   "the sample (0 for the other laws)", "rad"),
+        SignalSpec("fin_locked", "ftc_active: the fin is isolated as locked and the law reconfigured (false for the "
+                   "other laws)", kind=bool, start=False),
+        SignalSpec("cavitator_locked", "ftc_active: the cavitator is isolated as locked and the law reconfigured "
+                   "(false for the other laws)", kind=bool, start=False),
+    ]
+    SAMPLED = True
+    #: what an output holds when the law gives it no value: its declared start value
+    _UNSET = {s.name: s.start for s in OUTPUTS}
+
+    @classmethod
+    def configure(cls, values: Mapping[str, Any]) -> ControllerConfig:
+        table = cls.table()
+        v = checked_values(table, values)
+        nominal = unprefixed("nominal", v)
+        planing = table["nominal.planing_model"].choice_name(nominal.pop("planing_model"))
+        law = table["law"].choice_name(v["law"])
+        return ControllerConfig(law=law, gains=ControlGains.from_values(v),
+                                model=NominalModel(VehicleParams.from_values(nominal), planing),
+                                reference=ReferenceConfig.from_values(unprefixed("reference", v)),
+                                limits=ActuatorLimits.from_values(v), own=law_class(law).own_config(v))
+
+    def reset(self) -> None:
+        self.law = law_class(self.config.law)(self.config, self.start_time)
+        self.shaping: ShapedReference | None = None
+        self._last: tuple | None = None
+
+    def _shaping(self, measured, raw: RefSample) -> ShapedReference:
+        if self.shaping is not None:
+            return self.shaping
+        return shaping_start((measured.z, measured.theta, measured.w, measured.q), raw, self.config.model.vehicle.V)
+
+    def _reference(self, measured, t: float) -> tuple[RefSample, RefSample]:
+        """(the reference as given, the reference the law tracks: the prefilter's when it has one)."""
+        cfg = self.config
+        if cfg.reference.kind == "external":
+            m = measured
+            raw = external_sample(m.z_ref, m.theta_ref, m.w_ref, m.q_ref, m.z_ref_dot, m.theta_ref_dot, m.z_ref_ddot,
+                                  m.theta_ref_ddot, m.w_ref_dot, m.q_ref_dot)
+        else:
+            raw = cfg.reference_at(t)
+        omega = cfg.gains.prefilter_bandwidth
+        if omega == math.inf:
+            return raw, raw
+        return raw, shaped_sample(self._shaping(measured, raw), raw, omega, cfg.model.vehicle.V)
+
+    def _compute_sample(self, inputs: tuple, t: float):
+        measured = self.Inputs._make(inputs)
+        raw, ref = self._reference(measured, t)
+        return self.law.sample(measured, ref, t), measured, raw, ref
+
+    def outputs(self, inputs: tuple, t: float) -> tuple:
+        sample, _, _, ref = self._sample(inputs, t)
+        values = self.law.outputs(sample, t)
+        values["z_d"], values["theta_d"] = ref.x1d
+        values["w_d"], values["q_d"] = ref.x2d
+        unset = self._UNSET
+        return tuple(values[name] if name in values else unset[name] for name in unset)
+
+    def advance(self, inputs: tuple, t: float, h: float) -> None:
+        sample, measured, raw, ref = self._sample(inputs, t)
+        omega = self.config.gains.prefilter_bandwidth
+        if omega < math.inf:
+            self.shaping = shaping_advance(self._shaping(measured, raw), h, omega)
+        self.law.advance(sample, measured, ref, t, h)
+        self._last = None
+
+    def state(self) -> dict:
+        return {**self.law.state(), "shaping": None if self.shaping is None else list(self.shaping)}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        self.law.restore(state)
+        shaping = state["shaping"]
+        self.shaping = None if shaping is None else ShapedReference(*(float(v) for v in state["shaping"]))
+        self._last = None
