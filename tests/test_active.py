@@ -287,11 +287,11 @@ def test_controller_state_round_trip_includes_the_monitors_the_lock_and_the_pref
     # the fin's servo reports 0.2 rad whatever it is asked; the cavitator's follows (0 is where it was asked)
     state = (-1.0, 0.0, 0.0, 0.0)
     for k in range(40):
-        inputs = state + (0.0,) * 10 + (0.2, block.filter.command[1])
+        inputs = state + (0.0,) * 10 + (0.2, block.law.filter.command[1])
         block.advance(inputs, k * 1e-3, 1e-3)
     saved = block.state()
     assert saved["active"]["monitors"][0][2] is True and saved["shaping"] is not None
-    inputs = state + (0.0,) * 10 + (0.2, block.filter.command[1])
+    inputs = state + (0.0,) * 10 + (0.2, block.law.filter.command[1])
     after = [block.outputs(inputs, 0.04), block.advance(inputs, 0.04, 1e-3), block.state()]
     block.restore(saved)
     assert [block.outputs(inputs, 0.04), block.advance(inputs, 0.04, 1e-3), block.state()] == after

@@ -203,7 +203,7 @@ def test_commands_respect_the_limits_by_construction(limits_run):
 def test_controller_block_state_round_trip_includes_the_filter():
     cfg = load_scenario(LIMITS_SCENARIO).controller("ftc_constrained")
     block = ControllerBlock(cfg)
-    inputs = (0.0, -0.0174, 3.0, 0.0174) + (0.0,) * 10
+    inputs = (0.0, -0.0174, 3.0, 0.0174) + (0.0,) * 12   # the state, the external reference, the positions
     for k in range(5):
         block.advance(inputs, k * 1e-3, 1e-3)
     saved = block.state()

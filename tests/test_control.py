@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from supercav_cosim.model.blocks.controller_block import ControllerBlock
+from supercav_cosim.model.laws import law_class
 from supercav_cosim.model.laws.adaptation import adaptive_gain, adaptive_update_rate, advance_adaptation
 from supercav_cosim.model.laws.backstepping import backstepping_control, lyapunov_v1, switching_term, virtual_control
 from supercav_cosim.model.laws.ftc import adaptive_ftc_control
-from supercav_cosim.model.laws.ftc_constrained import FilterMemory
 from supercav_cosim.model.laws.law import ControlGains
 from supercav_cosim.model.nominal import NominalModel
 from supercav_cosim.model.reference import ReferenceConfig, reference_sample
@@ -174,7 +174,9 @@ def test_controller_config_from_flat_values():
     cfg = ControllerBlock.configure({"law": 1, "kappa1_2": 5.0, "nominal.V": 80.0, "reference.kind": 4})
     assert cfg.law == "backstepping" and cfg.gains.kappa1 == (20.0, 5.0)
     assert cfg.model.vehicle.V == 80.0 and cfg.reference.kind == "sine"
-    # the conventional law carries no adaptation
-    memory = FilterMemory()
-    s = cfg.sample((0, 0, 0, 0), cfg.reference_at(0.0), (1.0, 1.0), memory, 0.0)
-    assert cfg.advance((1.0, 1.0), memory, s, 0.0, 0.01) == ((1.0, 1.0), memory)
+    # the conventional law carries no adaptation: rho_hat stays at rho_hat(0) over a step, and it has no memory
+    law = law_class(cfg.law)(cfg)
+    measured = ControllerBlock.Inputs._make((0.0,) * len(ControllerBlock.INPUTS))
+    s = law.sample(measured, cfg.reference_at(0.0), 0.0)
+    law.advance(s, measured, cfg.reference_at(0.0), 0.0, 0.01)
+    assert law.rho_hat == cfg.gains.rho_hat0 == (10.0, 2.0) and law.state() == {}

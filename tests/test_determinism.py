@@ -37,8 +37,8 @@ def test_a_long_co_simulation_stays_finite_and_its_memory_is_the_table(fmus, tmp
     script = tmp_path / "long.py"
     script.write_text("\n".join([
         "import resource, sys, numpy as np",
-        "from supercav_cosim.loop import simulate",
-        "from supercav_cosim.scenario import load_scenario",
+        "from supercav_cosim.loop.simulation import simulate",
+        "from supercav_cosim.loop.scenario import load_scenario",
         f"s = load_scenario({str(ROOT / 'scenarios' / 'paper_tracking_faults.toml')!r}, ['simulation.stop=120.0'])",
         "simulate(s, 'ftc', 'cosim', fmu_dir=sys.argv[1])  # warm: FMUs loaded once",
         "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss",

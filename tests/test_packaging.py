@@ -317,7 +317,7 @@ def test_run_plot_marks_the_fault_onset_of_limits_step_faults_at_5_s(tmp_path, m
 
     from supercav_cosim.loop.scenario import load_scenario
     from supercav_cosim.loop.simulation import simulate
-    from supercav_cosim.reports.reproduction import scenario_figure
+    from supercav_cosim.reports.figures import scenario_figure
     marks = []
     real = matplotlib.axes.Axes.axvline
     monkeypatch.setattr(matplotlib.axes.Axes, "axvline", lambda self, x=0, *a, **k: (marks.append(x),

@@ -8,9 +8,9 @@ import math
 from hypothesis import given
 from hypothesis import strategies as st
 
+from supercav_cosim import run
 from supercav_cosim.loop.description import LOOP
 from supercav_cosim.model.blocks.controller_block import ControllerBlock
-from supercav_cosim.runs import scenario_run as run
 
 SECTIONS = {**{c.section: c.block.PARAMETERS for c in LOOP.components if c.block is not ControllerBlock},
             "controller": [s for s in ControllerBlock.PARAMETERS if not s.name.startswith(("reference.", "law"))],

@@ -129,47 +129,6 @@ def run_system(system: System, start: float, stop: float, step: float, events: S
 
 def _check_run_options(system: System, coupling: str, master: str, checkpoints: bool) -> None:
     """:func:`run_system`'s options and the components' names, before anything is loaded."""
-    if coupling not in ("gauss-seidel", "jacobi"):
-        raise CosimError(f"unknown coupling {coupling!r}")
-    if master not in MASTERS:
-        raise CosimError(f"unknown master {master!r} (expected one of {MASTERS})")
-    if checkpoints and master != "c":
-        raise CosimError("checkpoints are taken and resumed by the C master (master 'c')")
-    names = [c.name for c in system.components]
-    if len(set(names)) != len(names):
-        raise CosimError(f"duplicate component names in {names}")
-
-
-def _load_instances(system: System, messages: list[str], insts: dict[str, Fmi2Instance]) -> None:
-    """Each component's FMU instantiated into ``insts`` (filled as they load, so that the caller frees those
-    loaded when one fails), and each connection's variables looked up."""
-    for comp in system.components:
-        insts[comp.name] = _instance(comp, messages)
-    for c in system.connections:
-        for side, causality, var in ((c.source, "output", c.output), (c.target, "input", c.input)):
-            if side not in insts:
-                raise CosimError(f"connection {c.source}.{c.output} -> {c.target}.{c.input}: "
-                                 f"no component {side!r}")
-            insts[side].var(var, causality)
-
-
-def _run(insts: dict[str, Fmi2Instance], system: System, grid: list[float], coupling: str, record: list[str],
-         progress: bool, stats: dict | None, master: str, checkpoints: CheckpointPlan | None = None) -> Trajectory:
-    order = [insts[c.name] for c in system.components]
-    reads, bools = wire(insts, system, record)
-    initialise(order, grid)
-    ticker = Progress(grid[-1] - grid[0]) if progress else None
-    if stats is not None:
-        stats["steps"] = len(grid) - 1
-        stats["fmi_calls_per_step"] = sum(i.calls_per_step() for i in order)
-    with HeldInterrupt() as interrupt:
-        if master == "c":
-            return _step_in_c(order, grid, coupling, record, reads, bools, ticker, interrupt, stats, checkpoints)
-        return _step_in_python(order, grid, coupling, record, reads, bools, ticker, interrupt, stats)
-
-
-def _check_run_options(system: System, coupling: str, master: str, checkpoints: bool) -> None:
-    """:func:`run_system`'s options and the components' names, before anything is loaded."""
     check_coupling(coupling)
     if master not in MASTERS:
         raise CosimError(f"unknown master {master!r} (expected one of {MASTERS})")
@@ -223,11 +182,11 @@ def _observer(order: list[Fmi2Instance], grid: list[float], record: list[str], r
     groups: list[Group] = []
     for inst in order:
         inst.row_groups = []
-        for names, view in zip((reads[inst.name], bools[inst.name]), inst.row_views):
+        for names, view, kind in zip((reads[inst.name], bools[inst.name]), inst.row_views, "di"):
             picks = tuple((p, columns[f"{inst.name}.{n}"]) for p, n in enumerate(names)
                           if f"{inst.name}.{n}" in columns)
             inst.row_groups.append((len(groups), view))
-            groups.append(Group(len(names), picks, inst.sampled))
+            groups.append(Group(len(names), picks, inst.sampled, kind))
     observer = Observer(grid, ["time"] + record, groups)
     for inst in order:
         for g, view in inst.row_groups:

@@ -10,7 +10,6 @@ import shutil
 import tempfile
 from pathlib import Path
 
-import numpy as np
 from fmpy import extract
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
@@ -193,11 +192,10 @@ class Fmi2Instance:
             self.ff_pos = ff
             self.ff_vr = (ctypes.c_uint * max(1, self.n_ff))(*[self.out_vr[i] for i in ff])
             self.ff_val = (ctypes.c_double * max(1, self.n_ff))()
-        #: numpy views of what a row records and of the values last read (the observer copies them: observer.py)
-        self.row_views = (np.ctypeslib.as_array(self.rec_val)[:self.n_out],
-                          np.ctypeslib.as_array(self.rec_bool)[:self.n_bool])
-        self.latest_views = (np.ctypeslib.as_array(self.out_val)[:self.n_out],
-                             np.ctypeslib.as_array(self.bool_val)[:self.n_bool])
+        #: the bytes of what a row records and of the values last read, Reals then Booleans (C ints): what the
+        #: observer copies (observer.py)
+        self.row_views = (_bytes_of(self.rec_val, self.n_out), _bytes_of(self.rec_bool, self.n_bool))
+        self.latest_views = (_bytes_of(self.out_val, self.n_out), _bytes_of(self.bool_val, self.n_bool))
         # the per-step calls go to the shared library's functions themselves, without fmpy's Python wrapper and
         # without ctypes' argument conversion (half the cost of a call): every argument is passed as a ctypes
         # object of exactly the C type, and the status is checked here
@@ -265,6 +263,11 @@ class Fmi2Instance:
 _FMI2_TRUE = ctypes.c_int(1)
 #: fmi2StatusKind's fmi2LastSuccessfulTime and fmi2Terminated
 _FMI2_LAST_SUCCESSFUL_TIME, _FMI2_TERMINATED = 2, 3
+
+
+def _bytes_of(buffer, n: int) -> memoryview:
+    """The first ``n`` values of a ctypes array, as bytes (its buffers have room for at least one value)."""
+    return memoryview(buffer).cast("B")[:n * ctypes.sizeof(buffer._type_)]
 
 
 def raw_function(function):

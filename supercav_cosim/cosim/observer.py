@@ -15,11 +15,13 @@ inputs at t_k:
 * a row cut short by a failed step holds, for a component not read at t_k yet, its values of the row before (at
   the first row, those after initialisation: :meth:`Observer.fill`).
 
-An :class:`Observer` keeps the rows of *groups* of values (a component's Reals, its Booleans) and assembles the
+An :class:`Observer` keeps the rows of *groups* of values (a component's Reals, its Booleans), each group's rows
+one after the other as raw numbers (a row is 8 bytes a value, or 4 for a group of C ints), and assembles the
 :class:`~.trajectory.Trajectory` by column at the end.
 """
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -36,53 +38,65 @@ def read_after_step(sampled: bool) -> bool:
 @dataclass(frozen=True)
 class Group:
     """Values of one component that are observed together: their number, for each recorded one (its position in
-    the group's values, its column in the trajectory, 0 being ``time``), and whether the component is sampled."""
+    the group's values, its column in the trajectory, 0 being ``time``), whether the component is sampled, and
+    the type of a buffer the group is observed from (``"d"`` doubles, ``"i"`` C ints; a tuple of numbers is
+    taken whatever it is)."""
 
     width: int
     picks: tuple[tuple[int, int], ...]
     sampled: bool
+    buffer_type: str = "d"
 
 
 class Observer:
-    """Rows of ``groups`` over ``grid`` (the module docstring): ``observe`` row k of a group, ``fill`` what a row
-    cut short lacks, ``final_row``; then :meth:`trajectory`."""
+    """Rows of ``groups`` over ``grid`` (the module docstring): ``observe`` each group's row k, in row order,
+    ``fill`` what a row cut short lacks, ``final_row``; then :meth:`trajectory`."""
 
     def __init__(self, grid: Sequence[float], columns: list[str], groups: Sequence[Group]):
         self.grid, self.columns, self.groups = grid, columns, list(groups)
-        self._rows = [np.zeros((len(grid), g.width)) for g in self.groups]
-        self._last = [-1] * len(self.groups)            # the last row each group was observed at
-        self._initial = [np.zeros(g.width) for g in self.groups]
+        self._rows = [bytearray() for _ in self.groups]    # each group's rows so far, raw
+        self._size = [g.width * struct.calcsize(g.buffer_type) for g in self.groups]   # a row's bytes
+        # a tuple of numbers as a row of the group's type
+        self._pack = [struct.Struct(f"{g.width}{g.buffer_type}").pack for g in self.groups]
+        self._initial = [bytes(self._pack[i](*(0,) * g.width)) for i, g in enumerate(self.groups)]
 
     def start(self, g: int, values) -> None:
         """Group ``g``'s values after initialisation (what a first row cut short holds)."""
-        self._initial[g][:] = values
+        self._initial[g] = self._raw(g, values)
+
+    def _raw(self, g: int, values) -> bytes:
+        """A row of group ``g`` from a sequence of numbers, or from a buffer of the group's type."""
+        return self._pack[g](*values) if isinstance(values, (tuple, list)) else bytes(values)
 
     def observe(self, k: int, g: int, values) -> None:
-        """Group ``g``'s values for row ``k`` (a sequence of numbers, or a numpy view of a buffer, copied)."""
-        self._rows[g][k] = values
-        self._last[g] = k
+        """Group ``g``'s values for row ``k``, the next row of the group: a tuple of numbers, or a buffer of the
+        group's type (a ctypes array, a numpy array, a memoryview: copied as it is now)."""
+        self._rows[g] += self._pack[g](*values) if type(values) is tuple else memoryview(values)
 
     def fill(self, k: int) -> None:
         """Row ``k``, cut short: each group not observed at k holds its values of row k - 1 (at k = 0, those
         after initialisation)."""
         for g, rows in enumerate(self._rows):
-            if self._last[g] < k:
-                rows[k] = rows[k - 1] if k > 0 else self._initial[g]
+            size = self._size[g]
+            if len(rows) < (k + 1) * size:
+                rows += rows[(k - 1) * size:k * size] if k > 0 else self._initial[g]
 
     def final_row(self, latest: Sequence) -> None:
         """The last row: a continuous group's ``latest[g]`` (its values after the last step), a sampled group's
         row before."""
         k = len(self.grid) - 1
-        for group, rows, values in zip(self.groups, self._rows, latest):
-            rows[k] = rows[k - 1] if group.sampled else values
+        for g, (group, rows, values) in enumerate(zip(self.groups, self._rows, latest)):
+            size = self._size[g]
+            rows += rows[(k - 1) * size:k * size] if group.sampled else self._raw(g, values)
 
     def trajectory(self, rows: int | None = None) -> Trajectory:
         """The first ``rows`` rows (default all) as a table: ``time``, then the columns."""
         rows = len(self.grid) if rows is None else rows
         data = np.empty((rows, len(self.columns)))
         data[:, 0] = self.grid[:rows]
-        for group, values in zip(self.groups, self._rows):
-            if group.picks:
+        for g, group in enumerate(self.groups):
+            if group.picks and rows:
+                values = np.frombuffer(self._rows[g], dtype=np.dtype(group.buffer_type), count=rows * group.width)
                 positions, columns = zip(*group.picks)
-                data[:, list(columns)] = values[:rows, list(positions)]
+                data[:, list(columns)] = values.reshape(rows, group.width)[:, list(positions)]
         return Trajectory(list(self.columns), data)

@@ -83,13 +83,14 @@ def simulate_monolithic(scenario: Scenario, law: str, loop: LoopDescription = LO
             values[span] = block.outputs(pick(values), start)
     for i, (_, _, span, _) in enumerate(steps):
         observer.start(i, values[span])
+    observe = observer.observe
     for k in range(len(grid) - 1):
         t = grid[k]
         h = grid[k + 1] - t
         for i, (block, pick, span, sampled) in enumerate(steps):
             inputs = pick(values)
             out = block.outputs(inputs, t)
-            observer.observe(k, i, out)
+            observe(k, i, out)
             try:
                 block.advance(inputs, t, h)
             except EnvelopeError as e:

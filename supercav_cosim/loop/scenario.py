@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
+from ..cosim.algorithm import COUPLINGS
 from ..model.blocks.controller_block import ControllerBlock
 from ..model.laws import law_class
 from ..model.laws.law import ControllerConfig
@@ -68,7 +69,6 @@ ACTUATOR_BLOCK = "faults"
 ACTUATOR_LIMITS_SECTION = "actuators"
 ACTUATOR_LIMIT_KEYS = {"u_max": "u_max", "rate": "rate_limit.rate"}
 
-COUPLINGS = ("gauss-seidel", "jacobi")
 SIGNALS = ("z", "theta", "w", "q")
 #: Default recovery tolerances: the paper's 5e-4 m for z (Fig 9); for the others, about what Figs 11-16
 #: show as "converged" (0.01 deg, 1 mm/s, 0.01 deg/s).

@@ -4,6 +4,7 @@ the reference and the servos' reported positions, computes the command and holds
 from __future__ import annotations
 
 import math
+from operator import itemgetter
 from typing import Any, Mapping
 
 from ..laws import REGISTRY, law_class
@@ -104,6 +105,8 @@ class ControllerBlock(Block):
     SAMPLED = True
     #: what an output holds when the law gives it no value: its declared start value
     _UNSET = {s.name: s.start for s in OUTPUTS}
+    #: the outputs of a dict of them by name, in OUTPUTS order
+    _IN_ORDER = itemgetter(*_UNSET)
 
     @classmethod
     def configure(cls, values: Mapping[str, Any]) -> ControllerConfig:
@@ -119,6 +122,7 @@ class ControllerBlock(Block):
 
     def reset(self) -> None:
         self.law = law_class(self.config.law)(self.config, self.start_time)
+        self._values = dict(self._UNSET)
         self.shaping: ShapedReference | None = None
         self._last: tuple | None = None
 
@@ -148,11 +152,10 @@ class ControllerBlock(Block):
 
     def outputs(self, inputs: tuple, t: float) -> tuple:
         sample, _, _, ref = self._sample(inputs, t)
-        values = self.law.outputs(sample, t)
-        values["z_d"], values["theta_d"] = ref.x1d
-        values["w_d"], values["q_d"] = ref.x2d
-        unset = self._UNSET
-        return tuple(values[name] if name in values else unset[name] for name in unset)
+        values = self._values   # the outputs the law does not give hold their start values
+        values.update(self.law.outputs(sample, t))
+        (values["z_d"], values["theta_d"]), (values["w_d"], values["q_d"]) = ref.x1d, ref.x2d
+        return self._IN_ORDER(values)
 
     def advance(self, inputs: tuple, t: float, h: float) -> None:
         sample, measured, raw, ref = self._sample(inputs, t)

@@ -35,7 +35,3 @@ def advance_adaptation(rho_hat: tuple[float, float], e2: tuple[float, float], t:
     s = h / 6.0
     return (r0 + s * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]), r1 + s * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]))
 
-
-def adaptation_outputs(rho_hat: tuple[float, float], t: float, gains: ControlGains, t_start: float) -> dict:
-    """The controller's outputs of (32) at t, by name: rho_hat and epsilon(t)."""
-    return {"rho_hat_1": rho_hat[0], "rho_hat_2": rho_hat[1], "epsilon": adaptive_gain(t, gains, t_start)}

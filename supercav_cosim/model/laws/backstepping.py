@@ -7,7 +7,7 @@ from __future__ import annotations
 from ..nominal import NominalModel
 from ..reference import RefSample
 from ..vehicle import matvec2
-from .adaptation import adaptation_outputs
+from .adaptation import adaptive_gain
 from .law import ControlGains, ControlLaw, ControlSample, measured_state, sample_outputs
 
 
@@ -98,4 +98,4 @@ class Backstepping(ControlLaw):
         return backstepping_control(measured_state(measured), ref, cfg.model, cfg.gains)
 
     def outputs(self, sample: ControlSample, t: float) -> dict:
-        return {**sample_outputs(sample), **adaptation_outputs(self.rho_hat, t, self.config.gains, self.start_time)}
+        return sample_outputs(sample, self.rho_hat, adaptive_gain(t, self.config.gains, self.start_time))

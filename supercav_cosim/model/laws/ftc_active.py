@@ -335,8 +335,10 @@ class ActiveFTC(ConstrainedFTC):
     def outputs(self, sample: tuple[ControlSample, ActiveMemory], t: float) -> dict:
         control, active = sample
         fin, cav = active.monitors
-        return {**super().outputs(control, t), "fin_residual": fin.residual, "cavitator_residual": cav.residual,
-                "fin_locked": fin.locked, "cavitator_locked": cav.locked}
+        values = super().outputs(control, t)
+        values.update(fin_residual=fin.residual, cavitator_residual=cav.residual, fin_locked=fin.locked,
+                      cavitator_locked=cav.locked)
+        return values
 
     def advance(self, sample: tuple[ControlSample, ActiveMemory], measured, ref: RefSample, t: float,
                 h: float) -> None:

@@ -7,8 +7,8 @@ the laws believe in, and the law's own configuration), and at each sample t
 
 * ``sample(measured, ref, t)``: what the law computes at t from the measured inputs (by name:
   ``measured.z``, ``measured.delta_f_meas``) and the reference it tracks, without changing its memory;
-* ``outputs(sample, t)``: the controller's outputs it gives, by name (those it does not give keep their
-  declared start values);
+* ``outputs(sample, t)``: the controller's outputs it gives, by name, the same names at every sample (those
+  it does not give keep their declared start values);
 * ``advance(sample, measured, ref, t, h)``: its memory from t to t + h;
 * ``state()`` / ``restore(state)``: its memory as JSON-able data and back (the FMU state).
 
@@ -115,12 +115,13 @@ class ControlSample(NamedTuple):
         return (self.e2[0] - self.chi2[0], self.e2[1] - self.chi2[1])
 
 
-def sample_outputs(s: ControlSample) -> dict[str, float]:
+def sample_outputs(s: ControlSample, rho_hat: tuple[float, float], epsilon: float) -> dict[str, float]:
     """The controller's outputs of a :class:`ControlSample`, by name: the command, the errors (21), the command
-    before the filter and the compensation states."""
-    return {"delta_f_cmd": s.u[0], "delta_c_cmd": s.u[1], "e1_1": s.e1[0], "e1_2": s.e1[1], "e2_1": s.e2[0],
-            "e2_2": s.e2[1], "delta_f_law": s.u_law[0], "delta_c_law": s.u_law[1], "chi1_1": s.chi1[0],
-            "chi1_2": s.chi1[1], "chi2_1": s.chi2[0], "chi2_2": s.chi2[1]}
+    before the filter and the compensation states; and the adaptation's rho_hat and epsilon (32)."""
+    return {"delta_f_cmd": s.u[0], "delta_c_cmd": s.u[1], "rho_hat_1": rho_hat[0], "rho_hat_2": rho_hat[1],
+            "epsilon": epsilon, "e1_1": s.e1[0], "e1_2": s.e1[1], "e2_1": s.e2[0], "e2_2": s.e2[1],
+            "delta_f_law": s.u_law[0], "delta_c_law": s.u_law[1], "chi1_1": s.chi1[0], "chi1_2": s.chi1[1],
+            "chi2_1": s.chi2[0], "chi2_2": s.chi2[1]}
 
 
 def measured_state(measured) -> tuple[float, float, float, float]:
