@@ -12,10 +12,7 @@ from __future__ import annotations
 
 from .fmi2_instance import Fmi2Instance
 from .observer import Observer
-from .system import CosimError, System
-
-#: the couplings: Gauss-Seidel (the default) and Jacobi
-COUPLINGS = ("gauss-seidel", "jacobi")
+from .system import COUPLINGS, CosimError, System
 
 
 def wire(insts: dict[str, Fmi2Instance], system: System, record: list[str]) -> tuple[dict, dict]:

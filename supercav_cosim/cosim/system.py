@@ -8,6 +8,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+#: the couplings a system is stepped with (:mod:`.algorithm`): Gauss-Seidel (the default) and Jacobi; declared
+#: here, where the system is data, so that a scenario can name one without loading the master
+COUPLINGS = ("gauss-seidel", "jacobi")
+
 
 class CosimError(RuntimeError):
     """A co-simulation that could not be set up or run (bad wiring, an FMU that failed)."""

@@ -82,6 +82,11 @@ NATIVE_TABLE_HEADER = ("# supercav-cosim variable table 2: vr type causality fee
                        "max event name")
 
 
+def _bound(x: float | None) -> str:
+    """A bound in the shim's table: the double itself, ``-`` for none."""
+    return "-" if x is None else repr(float(x))
+
+
 def native_table(block: type[Block], guid: str | None = None) -> str:
     """``resources/variables.tsv``, the native shim's table of the FMU's variables: whether the block is sampled;
     with ``guid``, the FMU's GUID (FMI 3.0: instantiation token), which the shim checks at instantiation; then per
@@ -95,12 +100,10 @@ def native_table(block: type[Block], guid: str | None = None) -> str:
     for v in table:
         if not re.fullmatch(r"[\w.\[\]]{1,127}", v.name):
             raise ValueError(f"{v.name}: names must be plain for the shim's table")
-        def bound(x):
-            return "-" if x is None else repr(float(x))
         event = vrs[v.window_flag] if v.window_flag is not None else -1
         rows.append("\t".join([str(v.vr), _TYPE_LETTERS[v.kind], v.causality,
                                str(int(v.causality == "output" and v.name in block.FEEDTHROUGH)),
-                               str(int(v.min_exclusive)), str(int(v.allow_inf)), bound(v.min), bound(v.max),
+                               str(int(v.min_exclusive)), str(int(v.allow_inf)), _bound(v.min), _bound(v.max),
                                str(event), v.name]))
     return "\n".join(rows) + "\n"
 

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..cosim.algorithm import COUPLINGS
+from ..cosim.system import COUPLINGS
 from ..model.blocks.controller_block import ControllerBlock
 from ..model.laws import law_class
 from ..model.laws.law import ControllerConfig
