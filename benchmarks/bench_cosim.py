@@ -92,6 +92,11 @@ def on_one_core(engine: str, stop: float, repeat: int) -> float:
     return float(r.stdout.split()[-1])
 
 
+#: the controller's estimator as realistic_sensors sets it (scenarios/realistic_sensors.toml): its cost per step
+ESTIMATOR_SETTINGS = {"estimator.enabled": 1, "estimator.w.measured": 0, "estimator.z.period": 0.02,
+                      "estimator.z.delay": 0.02, "estimator.theta.period": 0.01, "estimator.q.period": 0.005}
+
+
 def c_call_costs(fmu_dir: Path) -> dict:
     """Microseconds per fmi2SetReal (all inputs), fmi2GetReal (all outputs), fmi2DoStep, per FMU, in a C host."""
     import fmpy
@@ -105,14 +110,20 @@ def c_call_costs(fmu_dir: Path) -> dict:
         ins = [v.valueReference for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
         outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
         d = extract(str(fmu))
-        r = subprocess.run([str(exe), d, md.coSimulation.modelIdentifier, md.guid, "200000",
-                            ",".join(map(str, ins)), ",".join(map(str, outs))],
-                           capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"}, timeout=300)
-        if r.returncode != 0:
-            raise SystemExit(f"fmi_calls {fmu.name} failed: {r.stderr}")
-        figures = dict(line.split() for line in r.stdout.splitlines())
-        out[md.coSimulation.modelIdentifier] = {k: float(v) for k, v in figures.items()} | {
-            "n_in": len(ins), "n_out": len(outs)}
+        variants = {md.coSimulation.modelIdentifier: ""}
+        if ESTIMATOR_SETTINGS.keys() <= {v.name for v in md.modelVariables}:
+            # the controller once more with the state estimator on, as realistic_sensors flies it
+            vr = {v.name: (v.type, v.valueReference) for v in md.modelVariables}
+            variants[f"{md.coSimulation.modelIdentifier} + estimator"] = ",".join(
+                f"{vr[k][0][0].lower()}{vr[k][1]}={v}" for k, v in ESTIMATOR_SETTINGS.items())
+        for label, parameters in variants.items():
+            r = subprocess.run([str(exe), d, md.coSimulation.modelIdentifier, md.guid, "200000",
+                                ",".join(map(str, ins)), ",".join(map(str, outs)), parameters],
+                               capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"}, timeout=300)
+            if r.returncode != 0:
+                raise SystemExit(f"fmi_calls {fmu.name} failed: {r.stderr}")
+            figures = dict(line.split() for line in r.stdout.splitlines())
+            out[label] = {k: float(v) for k, v in figures.items()} | {"n_in": len(ins), "n_out": len(outs)}
     return out
 
 
@@ -247,10 +258,17 @@ def main():
     md += ["## FMI calls in a C host\n\n`benchmarks/fmi_calls.c`, microseconds per call (set = all inputs, "
            "get = all outputs; target <= 0.2 us).\n", "| FMU | fmi2SetReal | inputs | fmi2GetReal | outputs | "
            "fmi2DoStep |", "|---|---|---|---|---|---|"]
-    for model, f in c_call_costs(fmu_dir).items():
+    costs = c_call_costs(fmu_dir)
+    for model, f in costs.items():
         print(f"  {model:24s} set {f['set']:6.3f} ({f['n_in']} values)  get {f['get']:6.3f} ({f['n_out']} values)"
               f"  doStep {f['step']:6.2f}")
         md.append(f"| {model} | {f['set']:.3f} | {f['n_in']} | {f['get']:.3f} | {f['n_out']} | {f['step']:.2f} |")
+    for model in [m for m in costs if m.endswith(" + estimator")]:
+        plain, with_estimator = costs[model.removesuffix(" + estimator")]["step"], costs[model]["step"]
+        line = (f"The state estimator (as realistic_sensors sets it) adds {100 * (with_estimator / plain - 1):.0f} % "
+                f"to the controller's fmi2DoStep ({plain:.2f} -> {with_estimator:.2f} us; target <= 30 %).")
+        print("  " + line)
+        md.append(f"\n{line}")
 
     c_per_step, c_loop_us = c_loop_breakdown(s, args.law, fmu_dir, steps)
     print(f"\nWhere a step of the C loop goes (us per step; each FMI call timed in C: the loop took {c_loop_us:.1f} us "

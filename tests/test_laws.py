@@ -13,7 +13,7 @@ from supercav_cosim.model.blocks.sensor_block import SensorBlock
 from supercav_cosim.model.laws import REGISTRY, law_class
 from supercav_cosim.model.laws.backstepping import backstepping_control
 from supercav_cosim.model.laws.law import ControlLaw
-from supercav_cosim.model.parameters import ACTIVE_SPECS, LAW_DECLARATIONS, LAWS
+from supercav_cosim.model.parameters import ACTIVE_SPECS, ADAPTATION_SPECS, LAW_DECLARATIONS, LAWS
 from supercav_cosim.model.reference import reference_sample
 
 LIMITS = "limits_step_faults"
@@ -40,7 +40,10 @@ def test_the_controller_declares_each_laws_own_parameters_once():
     names = [s.name for s in ControllerBlock.PARAMETERS]
     assert len(names) == len(set(names))
     assert all(s.name in names for law in REGISTRY.values() for s in law.PARAMETERS)
-    assert REGISTRY["ftc_active"].PARAMETERS == ACTIVE_SPECS and REGISTRY["ftc"].PARAMETERS == []
+    # the paper's laws have none; the constrained law its robust adaptation, ftc_active that and its monitor's
+    assert REGISTRY["ftc"].PARAMETERS == [] and REGISTRY["backstepping"].PARAMETERS == []
+    assert REGISTRY["ftc_constrained"].PARAMETERS == ADAPTATION_SPECS
+    assert REGISTRY["ftc_active"].PARAMETERS == ADAPTATION_SPECS + ACTIVE_SPECS
 
 
 def _block(law: str, **values) -> ControllerBlock:
@@ -79,9 +82,10 @@ def test_each_laws_memory_goes_through_state_and_restore(law):
     again = ControllerBlock(cfg)
     again.restore(saved)
     assert [again.outputs(inputs, t), again.advance(inputs, t, h), again.state()] == after
-    assert set(saved) == {"ftc": {"rho_hat", "shaping"}, "backstepping": {"shaping"},
-                          "ftc_constrained": {"rho_hat", "filter", "shaping"},
-                          "ftc_active": {"rho_hat", "filter", "active", "shaping"}}[law]
+    # the block's own memory: the prefilter's and the estimator's (None: off)
+    assert saved["estimator"] is None
+    assert set(saved) == {"ftc": {"rho_hat"}, "backstepping": set(), "ftc_constrained": {"rho_hat", "filter"},
+                          "ftc_active": {"rho_hat", "filter", "active"}}[law] | {"shaping", "estimator"}
 
 
 def test_ftc_active_takes_ftc_constrained_s_table_then_its_own(tmp_path):

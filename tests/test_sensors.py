@@ -2,7 +2,9 @@
 engine and importer, the loop with every sensor fault off exactly the loop without the block, a depth bias that
 the laws cannot tell from a true offset, and bad sensor keys refused in one line."""
 import csv
+import json
 import math
+import re
 import statistics
 import subprocess
 import sys
@@ -20,7 +22,7 @@ from supercav_cosim.loop.description import LOOP
 from supercav_cosim.loop.scenario import ScenarioError, load_scenario
 from supercav_cosim.loop.simulation import simulate
 from supercav_cosim.model.blocks.sensor_block import SensorBlock
-from supercav_cosim.model.sensors import SignalFaults, measured_value, standard_normal
+from supercav_cosim.model.sensors import SignalFaults, measured_value, quantized, standard_normal
 from supercav_cosim.model.windows import Oscillation, Window
 
 FAULTS = ROOT / "scenarios" / "paper_step_faults.toml"
@@ -103,10 +105,146 @@ def test_the_block_counts_its_samples_and_its_state_round_trips():
 
 
 # ---------------------------------------------------------------------------------------------
+# Measurements as they come: period, delay, quantization, not measured
+# ---------------------------------------------------------------------------------------------
+def _run(values, inputs, h, start=0.0):
+    """The block's outputs at t = start, start + h, ... (t accumulated as a host's clock adds h)."""
+    b, t, out = SensorBlock.from_values(values, start), start, []
+    for x in inputs:
+        out.append(b.outputs(x, t))
+        b.advance(x, t, h)
+        t += h
+    return out, b
+
+
+def test_a_period_samples_at_the_first_point_at_or_after_each_multiple_and_holds():
+    # T = 0.02, h = 0.005: points 0, .005, ..., .045; new samples at 0, 0.02, 0.04 only (of z = k at point k)
+    out, _ = _run({"z.period": 0.02}, [(float(k), 0.1, 0.2, 0.3) for k in range(10)], 0.005)
+    assert [o[0] for o in out] == [0.0, 0.0, 0.0, 0.0, 4.0, 4.0, 4.0, 4.0, 8.0, 8.0]
+    assert [o[1:] for o in out] == [(0.1, 0.2, 0.3)] * 10          # the other signals: every point, exactly
+    # h = 0.015 from start 1.0: points 1, 1.015, ..., 1.09; due 1, 1.02, 1.04, 1.06, 1.08 -> sampled at points
+    # 0, 2 (1.03), 3 (1.045), 4 (1.06), 6 (1.09).  Anchored on 1 + j T: a period counted from each sample
+    # (1.03 + 0.02 = 1.05 due next) would skip point 3
+    out, _ = _run({"w.period": 0.02}, [(0.0, 0.0, float(k), 0.0) for k in range(7)], 0.015, start=1.0)
+    assert [o[2] for o in out] == [0.0, 0.0, 2.0, 3.0, 4.0, 4.0, 6.0]
+
+
+def test_a_delay_measures_the_input_received_delay_before_and_the_first_one_until_then():
+    # delay 0.01, h = 0.005, theta = k + 1 at point k: the value from two points before (t_i <= t - 0.01);
+    # at 0 and 0.005 the history does not reach back that far: the first input, 1
+    out, b = _run({"theta.delay": 0.01}, [(0.0, k + 1.0, 0.0, 0.0) for k in range(6)], 0.005)
+    assert [o[1] for o in out] == [1.0, 1.0, 1.0, 2.0, 3.0, 4.0]
+    # pruned to what the delay needs: after the point 0.025 a sample reads the entry of 0.025 - 0.01 or later
+    assert b.state()["history"] == [[], [[0.015, 4.0], [0.02, 5.0], [0.025, 6.0]], [], []]
+
+
+@pytest.mark.parametrize("m,step,expected", [
+    (0.123, 0.01, 0.12),     # 12.3 + 0.5 -> 12 -> 0.12
+    (0.125, 0.01, 0.13),     # 12.5 + 0.5 -> 13 -> 0.13
+    (-0.125, 0.01, -0.12),   # -12.5 + 0.5 = -12 -> -0.12 (halves up)
+    (0.3, 0.0, 0.3),         # step 0: none
+    (1.0, 1e-320, 1.0),      # 1 / 1e-320 = inf: beyond the floats, m unchanged
+    (1.5e308, 1e308, 1.5e308),  # 1e308 * floor(2.0) = inf: m unchanged
+])
+def test_quantization_rounds_to_the_nearest_multiple(m, step, expected):
+    assert quantized(m, step) == expected
+
+
+def test_a_signal_not_measured_reads_zero_whatever_its_faults():
+    values = {"q.measured": False, "q.bias.enabled": True, "q.bias.offset": 1.0}
+    out, _ = _run(values, [(1.0, 2.0, 3.0, 4.0 + k) for k in range(3)], 1e-3)
+    assert out == [(1.0, 2.0, 3.0, 0.0)] * 3
+
+
+def test_noise_comes_before_the_quantization():
+    # theta = 0.5, noise std 0.05 of n_0 = standard_normal(3, 1, 0) = -0.6941906642961091:
+    # 0.5 - 0.05 * 0.694... = 0.4652904667851945, / 0.01 = 46.53 -> 47 steps: 0.01 * 47 = 0.47000000000000003
+    # (quantized first, 0.5, then noisy: 0.4652...)
+    assert standard_normal(3, 1, 0) == -0.6941906642961091
+    values = {"theta.noise.enabled": True, "theta.noise.std": 0.05, "theta.noise.seed": 3, "theta.quantization": 0.01}
+    out, _ = _run(values, [(0.0, 0.5, 0.0, 0.0)], 1e-3)
+    assert out[0][1] == 0.01 * 47 == 0.47000000000000003
+
+
+def test_odd_periods_delays_and_steps_neither_crash_nor_make_a_nan():
+    # a period below any float's resolution of t (j period overflows: every point samples), one beyond the run,
+    # a delay beyond it (the first input throughout), a step of the smallest double, one of 1e300
+    values = {"z.period": 5e-324, "q.period": 1e300, "theta.delay": 1e300, "w.quantization": 5e-324,
+              "z.quantization": 1e300, "q.delay": 1e-300}
+    out, b = _run(values, [(1e300 * (-1) ** k, 0.1 * k, -1e-300, 1e5 + k) for k in range(20)], 1e-3)
+    assert out[-1] == (-1e300, 0.0, -1e-300, 1e5)     # 1e300 * floor(-1 + 0.5) = -1e300; q held from t = 0
+    assert not any(math.isnan(v) for o in out for v in o) and b.state()["next_sample"] == [20, 0, 0, 1]
+
+
+AS_THEY_COME = {"z.period": 0.003, "z.delay": 0.002, "theta.noise.enabled": True, "theta.noise.std": 0.01,
+                "w.quantization": 0.001, "w.delay": 0.0015, "q.freeze.enabled": True, "q.freeze.onset": 0.004}
+
+
+def test_the_state_round_trips_mid_run_with_its_history():
+    inputs = [(0.1 * k, 0.01 * k, 0.0123 * k, 0.5 + k) for k in range(14)]
+    whole, _ = _run(AS_THEY_COME, inputs, 1e-3)
+    first, a = _run(AS_THEY_COME, inputs[:7], 1e-3)
+    state = json.loads(json.dumps(a.state()))
+    # z sampled at 0.006 (j = 2) of z(0.006 - 0.002) = 0.1 * 4, held; next j = 3 (0.009); the history kept
+    # from 0.004 (samples after 0.006 read 0.004 or later; 0.1 * 6 = 0.6000000000000001)
+    assert state["history"][0] == [[0.004, 0.4], [0.005, 0.5], [0.006, 0.6000000000000001]]
+    assert state["next_sample"][0] == 3 and state["held"][0] == 0.4 and first[6][0] == 0.4
+    b = SensorBlock.from_values(AS_THEY_COME)
+    b.restore(state)
+    assert b.state() == state
+    t, rest = 7e-3, []
+    for x in inputs[7:]:
+        rest.append(b.outputs(x, t))
+        b.advance(x, t, 1e-3)
+        t += 1e-3
+    assert first + rest == whole
+
+
+@pytest.mark.parametrize("change,message", [
+    (lambda s: s.pop("held"), "has no held"),
+    (lambda s: s["next_sample"].pop(), "expected 4 next_sample values"),
+    (lambda s: s["next_sample"].__setitem__(0, -1), "next_sample indices"),
+    (lambda s: s["history"][0].append([1.0]), "z history as [time, value] pairs"),
+    (lambda s: s["history"][0].append([0.001, 1.0]), "times are not in order"),
+])
+def test_a_state_of_the_wrong_shape_is_a_value_error(change, message):
+    _, a = _run(AS_THEY_COME, [(1.0, 0.0, 0.0, 0.0)] * 5, 1e-3)
+    state = json.loads(json.dumps(a.state()))
+    change(state)
+    with pytest.raises(ValueError, match=re.escape(message)):
+        SensorBlock.from_values(AS_THEY_COME).restore(state)
+
+
+def test_at_their_defaults_the_new_keys_leave_todays_outputs():
+    """Given at their defaults they keep the fast path; with faults on, the outputs are today's chain
+    (measured_value of sample k, the frozen value carried) to the bit."""
+    defaults = {f"{s}.{k}": v for s in ("z", "theta", "w", "q")
+                for k, v in (("measured", True), ("period", 0.0), ("delay", 0.0), ("quantization", 0.0))}
+    assert not SensorBlock.from_values(defaults)._active
+    faults = {**defaults, "z.bias.enabled": True, "z.bias.offset": 0.1, "z.bias.amplitude": 0.02,
+              "z.bias.omega": 3.0, "theta.noise.enabled": True, "theta.noise.std": 0.01, "w.scale.enabled": True,
+              "w.scale.factor": 1.1, "q.freeze.enabled": True, "q.freeze.onset": 0.01, "q.drift.enabled": True,
+              "q.drift.rate": 0.5}
+    inputs = [(0.01 * k, -0.002 * k, 3.0 + 0.1 * k, 0.02 * k) for k in range(30)]
+    out, b = _run(faults, inputs, 1e-3)
+    frozen, t = [None] * 4, 0.0
+    for k, (x, o) in enumerate(zip(inputs, out)):
+        today = [measured_value(xi, t, f, i, k, frozen[i]) if f.any_enabled else (xi, None)
+                 for i, (xi, f) in enumerate(zip(x, b.config.signals))]
+        assert o == tuple(m for m, _ in today), k
+        frozen, t = [fz for _, fz in today], t + 1e-3
+
+
+# ---------------------------------------------------------------------------------------------
 # The loop
 # ---------------------------------------------------------------------------------------------
+def _has_sensor_table(path) -> bool:
+    from supercav_cosim.loop.toml_tables import ScenarioError, read_toml
+    return "sensors" in read_toml(path, str(path), ScenarioError)[1]
+
+
 @pytest.mark.parametrize("scenario", sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml")
-                                            if p.stem != "sensor_faults"))
+                                            if not _has_sensor_table(p)))
 def test_with_every_sensor_fault_off_the_loop_is_the_loop_without_the_sensor_block(scenario):
     """Monolithic, every shipped scenario and law (the runs may diverge: the rows up to then)."""
     from supercav_cosim.loop.simulation import Diverged
@@ -197,6 +335,39 @@ def test_noise_is_the_same_bytes_in_both_engines_and_after_a_state_round_trip(fm
     inst.free()
 
 
+def test_a_sampled_delayed_fmu_continues_a_state_round_trip_as_the_block_does(fmus):
+    """period, delay and quantization in the FMU: z_meas, w_meas after each doStep(t_k) are the block's samples at
+    t_k, and a serialized state taken mid-run (a history in it) continues identically."""
+    values = {"z.period": 0.003, "z.delay": 0.002, "w.quantization": 0.001, "w.delay": 0.0015}
+    inputs = [(0.1 * k, 0.0, 0.0123 * k, 0.0) for k in range(12)]
+    block, expected = SensorBlock.from_values(values), []
+    for k, x in enumerate(inputs):
+        expected.append(block.outputs(x, k * 1e-3))
+        block.advance(x, k * 1e-3, 1e-3)
+    inst = Instance(fmus["SensorFaultInjector"])
+    inst.initialize(**{name.replace(".", "__"): v for name, v in values.items()})
+
+    def steps(ks):
+        got = []
+        for k in ks:
+            inst.set(**dict(zip(("z", "theta", "w", "q"), inputs[k])))
+            inst.fmu.doStep(k * 1e-3, 1e-3)
+            got.append(tuple(inst.get("z_meas", "theta_meas", "w_meas", "q_meas")))
+        return got
+    first = steps(range(6))
+    state = inst.fmu.serializeFMUstate(inst.fmu.getFMUstate())
+    assert _payload_memory(state)["history"][0] != []
+    after = steps(range(6, 12))
+    inst.fmu.setFMUstate(inst.fmu.deSerializeFMUstate(state))
+    assert steps(range(6, 12)) == after and first + after == expected
+    inst.free()
+
+
+def _payload_memory(serialized) -> dict:
+    """The block memory in a serialized FMU state (shim_states.c: a 104-byte header, then JSON)."""
+    return json.loads(bytes(serialized)[104:])["memory"]
+
+
 def _noise_by_hand(n, std=0.01, seed=5):
     return [std * standard_normal(seed, 1, k) for k in range(n)]
 
@@ -251,6 +422,10 @@ def test_noise_is_the_same_bytes_in_a_c_host_fmpy_and_libcosim(fmus, tmp_path, c
     ("sensors.w.drift.rate", "nan", "NaN is not allowed"),
     ("sensors.q.noise.seed", "1.5", "expected an integer"),
     ("sensors.z.freeze.end", "1.0", "must be > freeze.onset"),    # end before onset (onset 2)
+    ("sensors.z.period", "-0.02", "must be >= 0"),
+    ("sensors.w.delay", "inf", "must be finite"),
+    ("sensors.theta.quantization", "-1e-3", "must be >= 0"),
+    ("sensors.q.measured", "2", "expected a boolean"),
 ])
 def test_a_bad_sensor_key_is_one_line_naming_it(key, value, reason):
     with pytest.raises(ScenarioError) as e:

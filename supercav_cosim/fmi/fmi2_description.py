@@ -22,6 +22,9 @@ BASE_UNITS = {
     "rad/s": {"rad": 1, "s": -1}, "m/s2": {"m": 1, "s": -2}, "rad/s2": {"rad": 1, "s": -2},
     "1/s": {"s": -1}, "N": {"kg": 1, "m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2},
     "kg/m3": {"kg": 1, "m": -3}, "1/m2": {"m": -2}, "1/rad2": {"rad": -2}, "s2/rad2": {"s": 2, "rad": -2},
+    # the estimator's process noise: variance rates of white noise (docs/MODEL.md, "State estimation")
+    "m2/s3": {"m": 2, "s": -3}, "rad2/s3": {"rad": 2, "s": -3}, "m2/s5": {"m": 2, "s": -5},
+    "rad2/s5": {"rad": 2, "s": -5},
 }
 DISPLAY_UNITS = {"rad": ("deg", 57.29577951308232), "rad/s": ("deg/s", 57.29577951308232)}
 #: FMI 2.0 type elements by the declarations' kinds

@@ -19,8 +19,13 @@ One section per component of the loop (:data:`~.description.LOOP`), plus the run
                    amplitude omega phase
     [faults.fin], [faults.cavitator]  u_max, and sub-tables rate_limit, effectiveness, bias, stuck, each
                    with enabled, onset, end (rate_limit's enabled defaults to true, the others' to false)
-    [sensors.z], [sensors.theta], [sensors.w], [sensors.q]  sub-tables scale, bias, drift, noise, freeze,
-                   each with enabled, onset, end (model/sensors.py)
+    [controller.estimator]  enabled, accel_noise_w, accel_noise_q, disturbance_w, disturbance_q, and per signal
+                   [controller.estimator.<signal>] measured, period, delay, std, initial: the state estimator the
+                   laws fly on when enabled (model/estimation.py); measured, period and delay default to the
+                   sensor block's; a signal not measured needs the estimator
+    [sensors.z], [sensors.theta], [sensors.w], [sensors.q]  measured (false: the output is 0.0), period
+                   (s; 0 = every communication point), delay (s), quantization (the signal's unit; 0 = none);
+                   sub-tables scale, bias, drift, noise, freeze, each with enabled, onset, end (model/sensors.py)
     [metrics]      windows = [[t0, t1], ...], tolerance = {z = .., theta = .., w = .., q = ..}
     [fmus]         one key per component (plant, sensors, controller, faults): an FMU to use instead of
                    the built one
@@ -41,7 +46,7 @@ from ..cosim.system import COUPLINGS
 from ..model.blocks.controller_block import ControllerBlock
 from ..model.laws import law_class
 from ..model.laws.law import ControllerConfig
-from ..model.parameters import ACTUATORS, LAWS, REFERENCE_KINDS
+from ..model.parameters import ACTUATORS, LAWS, REFERENCE_KINDS, SENSOR_SIGNALS
 from ..model.specs import ParameterError
 from . import catalog
 from .description import LOOP
@@ -64,6 +69,8 @@ CONTROLLER = "controller"
 #: ``[faults]``), whose section holds the actuators' faults and, under the block's parameter names, their physical
 #: limits
 ACTUATOR_BLOCK = "faults"
+#: the sensor block's instance name, whose section ``[sensors]`` holds what each sensor measures, when and how
+SENSOR_BLOCK = "sensors"
 #: where a scenario gives the actuators' physical limits: actuators.<fin|cavitator>.<key>, the key naming the
 #: actuator block's parameter <fin|cavitator>.<name> (:func:`_actuator_limits`)
 ACTUATOR_LIMITS_SECTION = "actuators"
@@ -229,9 +236,11 @@ def _simulation(source: str, sim: Mapping[str, Any]) -> tuple[float, float, floa
     return start, stop, step, laws, coupling
 
 
-def _controller(source: str, raw: Mapping[str, Any], faults: Mapping[str, Any]) -> tuple[dict, dict]:
+def _controller(source: str, raw: Mapping[str, Any], faults: Mapping[str, Any],
+                sensors: Mapping[str, Any]) -> tuple[dict, dict]:
     """(the controller's values, each law's own gains) from [controller], [controller.<law>] and [reference];
-    the limits the constrained law believes default to the actuator block's (``faults``)."""
+    the limits the constrained law believes default to the actuator block's (``faults``), what the estimator
+    believes of each sensor (measured, period, delay) to the sensor block's (``sensors``)."""
     controller_given = flatten(raw.get(CONTROLLER, {}))
     if "law" in controller_given:
         raise ScenarioError(source, "controller.law", controller_given["law"], "set the laws in simulation.laws")
@@ -263,7 +272,20 @@ def _controller(source: str, raw: Mapping[str, Any], faults: Mapping[str, Any]) 
         for limit, fault_key in (("u_max", "u_max"), ("rate", "rate_limit.rate")):
             if f"limits.{actuator}.{limit}" not in controller_given:
                 controller_values[f"limits.{actuator}.{limit}"] = faults[f"{actuator}.{fault_key}"]
+    _estimator_beliefs(source, controller_values, controller_given, sensors)
     return controller_values, law_values
+
+
+def _estimator_beliefs(source: str, values: dict, given: Mapping[str, Any], sensors: Mapping[str, Any]) -> None:
+    """The estimator believes the sensors' data sheet (measured, period, delay) unless
+    [controller.estimator.<signal>] says otherwise; a signal not measured needs the estimator."""
+    for signal in SENSOR_SIGNALS:
+        for key in ("measured", "period", "delay"):
+            if f"estimator.{signal}.{key}" not in given:
+                values[f"estimator.{signal}.{key}"] = sensors[f"{signal}.{key}"]
+        if not sensors[f"{signal}.measured"] and not values["estimator.enabled"]:
+            raise ScenarioError(source, f"sensors.{signal}.measured", False, "the laws read every state: a signal "
+                                "that is not measured needs the state estimator ([controller.estimator] enabled)")
 
 
 def _fmus(source: str, table: Mapping[str, Any], folder: Path) -> dict[str, Path]:
@@ -322,7 +344,7 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
     start, stop, step, laws, coupling = _simulation(source, raw.get("simulation", {}))
     values = {c.name: checked_table(source, c.section, c.block.table(), flatten(raw.get(c.section, {})))
               for c in LOOP.components if c.name != CONTROLLER}
-    values[CONTROLLER], law_values = _controller(source, raw, values[ACTUATOR_BLOCK])
+    values[CONTROLLER], law_values = _controller(source, raw, values[ACTUATOR_BLOCK], values[SENSOR_BLOCK])
     metrics = _metrics(source, raw.get("metrics", {}))
     fmus = _fmus(source, raw.get("fmus", {}), path.parent)
 

@@ -77,6 +77,9 @@ ENVELOPE_SPECS: list[ParameterSpec] = [
     ParameterSpec("envelope.attack_angle_max", float, 0.17453292519943295, "Largest body angle of attack "
                   "atan(|w|/V) for which the steady axisymmetric cavity of Eqs (11)-(12) holds (default 10 deg)",
                   "rad", min=0.0, min_exclusive=True, max=1.5707963267948966),
+    ParameterSpec("envelope.depth_max", float, math.inf, "Largest |z|: beyond it the vehicle has lost its depth and "
+                  "the run ends with that outcome, its time and depth (inf = no limit)", "m", min=0.0,
+                  min_exclusive=True, allow_inf=True),
 ]
 
 # ---- the controller: law, gains and initial adaptive values of Section 4 ---------------------------
@@ -134,6 +137,23 @@ ACTIVE_SPECS: list[ParameterSpec] = [
                   "in the choice of wall, e = z - z_d + lead z'", "s", min=0.0),
     ParameterSpec("reconfig.wall_band", float, 0.02, "ftc_active, cavitator locked: the law changes walls when e "
                   "leaves +-this on the side the current wall makes worse", "m", min=0.0),
+]
+#: the robust adaptation of ftc_constrained and ftc_active (docs/MODEL.md, "Bounded adaptation"): projection of
+#: rho_hat onto [0, rho_max], a leakage that does not vanish, a dead zone on |v2|; the defaults give (32) as printed
+ADAPTATION_SPECS: list[ParameterSpec] = [
+    ParameterSpec("adaptation.rho_max_1", float, math.inf, "ftc_constrained/ftc_active: projection bound of "
+                  "rho_hat_1, rho_hat_1 kept in [0, rho_max_1] (inf = none)", "m/s2", min=0.0, min_exclusive=True,
+                  allow_inf=True),
+    ParameterSpec("adaptation.rho_max_2", float, math.inf, "ftc_constrained/ftc_active: projection bound of "
+                  "rho_hat_2, rho_hat_2 kept in [0, rho_max_2] (inf = none)", "rad/s2", min=0.0,
+                  min_exclusive=True, allow_inf=True),
+    ParameterSpec("adaptation.leakage", float, 0.0, "ftc_constrained/ftc_active: leakage sigma_0 added to "
+                  "epsilon(t) of (32), rho_hat' = lambda D(|v2|) - (epsilon(t) + sigma_0) rho_hat: it does not decay "
+                  "(0 = (32) as printed)", "1/s", min=0.0),
+    ParameterSpec("adaptation.dead_zone_1", float, 0.0, "ftc_constrained/ftc_active: dead zone of the adaptation, "
+                  "D(|v2_1|) = max(|v2_1| - dead_zone_1, 0) (0 = none)", "m/s", min=0.0),
+    ParameterSpec("adaptation.dead_zone_2", float, 0.0, "ftc_constrained/ftc_active: dead zone of the adaptation, "
+                  "D(|v2_2|) = max(|v2_2| - dead_zone_2, 0) (0 = none)", "rad/s", min=0.0),
 ]
 #: the actuator limits the ftc_constrained law believes in, per actuator (a scenario defaults them to the
 #: actuator block's u_max and rate_limit.rate)
@@ -224,9 +244,18 @@ _DRIFT_UNITS = {"m": "m/s", "rad": "rad/s", "m/s": "m/s2", "rad/s": "rad/s2", "1
 
 
 def sensor_fault_specs(unit: str) -> list[ParameterSpec]:
-    """The faults of one measured signal whose unit is ``unit`` (model/sensors.py), in the order applied."""
+    """The sensor of one measured signal whose unit is ``unit`` (model/sensors.py): whether it is measured, its
+    sample period and delay, its faults in the order applied, and its quantization (docs/MODEL.md, "Sensor
+    faults")."""
     return (
-        prefixed("scale", _window_specs("scale fault: measured = factor * true")
+        [ParameterSpec("measured", bool, True, "Whether the signal is measured: false = not measured, the measured "
+                       "value 0.0 at every sample (it carries no information)"),
+         ParameterSpec("period", float, 0.0, "Sample period T: a new sample at the first communication point at or "
+                       "after start + j T (j = 0, 1, ...), held until the next (0 = a sample at every communication "
+                       "point)", "s", min=0.0),
+         ParameterSpec("delay", float, 0.0, "Transport delay: the sample taken at t measures the true value at "
+                       "t - delay (the latest received at a communication point up to then)", "s", min=0.0)]
+        + prefixed("scale", _window_specs("scale fault: measured = factor * true")
                  + [ParameterSpec("factor", float, 1.0, "Scale factor of the measured value", "1")])
         + prefixed("bias", _window_specs("sensor bias: measured += offset + amplitude sin(omega t + phase)")
                    + _oscillation_specs("sensor bias", unit, 0.0))
@@ -238,16 +267,56 @@ def sensor_fault_specs(unit: str) -> list[ParameterSpec]:
                       ParameterSpec("seed", int, 0, "Seed of the noise sequence: the same seed gives the same draws "
                                     "in every engine and importer", min=0, max=2147483647)])
         + prefixed("freeze", _window_specs("frozen sensor: the measured value holds the value it had at onset"))
+        + [ParameterSpec("quantization", float, 0.0, "Quantization step: the measured value, after the faults, "
+                         "rounded to the nearest multiple, step floor(m / step + 0.5) (0 = none)", unit, min=0.0)]
     )
 
 
-#: one signal's faults with a neutral unit (the defaults of :class:`~.sensors.SignalFaults`)
+#: one signal's sensor with a neutral unit (the defaults of :class:`~.sensors.SignalFaults` and
+#: :class:`~.sensors.SignalSampling`)
 SENSOR_FAULT_SPECS: list[ParameterSpec] = sensor_fault_specs("1")
 
+
+# ---- the controller's state estimator (beyond the paper; docs/MODEL.md, "State estimation") -------------
+#: the noise std the estimator assumes per measured signal, by default the sensor suite of realistic_sensors
+_ESTIMATOR_STD = {"z": 0.01, "theta": 1.7453292519943296e-3, "w": 0.05, "q": 3.490658503988659e-3}
+
+
+def _estimator_signal_specs(signal: str, unit: str) -> list[ParameterSpec]:
+    return prefixed(signal, [
+        ParameterSpec("measured", bool, True, f"The estimator's belief: {signal} is measured (a scenario takes "
+                      f"sensors.{signal}.measured by default)"),
+        ParameterSpec("period", float, 0.0, f"The estimator's belief: sample period of the {signal} sensor (0 = "
+                      f"every sample; a scenario takes sensors.{signal}.period by default)", "s", min=0.0),
+        ParameterSpec("delay", float, 0.0, f"The estimator's belief: transport delay of the {signal} sensor (a "
+                      f"scenario takes sensors.{signal}.delay by default)", "s", min=0.0),
+        ParameterSpec("std", float, _ESTIMATOR_STD[signal], f"The estimator's belief: noise standard deviation of "
+                      f"the {signal} sensor (its measurement covariance R)", unit, min=0.0, min_exclusive=True),
+        ParameterSpec("initial", float, 0.0, f"Initial estimate of {signal} when it is not measured (a measured "
+                      f"signal starts at its first measurement)", unit),
+    ])
+
+
+ESTIMATOR_SPECS: list[ParameterSpec] = (
+    [ParameterSpec("enabled", bool, False, "The laws fly on the state estimator's estimates instead of the measured "
+                   "signals (docs/MODEL.md, \"State estimation\")")]
+    + [spec for signal, unit in SENSOR_SIGNALS.items() for spec in _estimator_signal_specs(signal, unit)]
+    + [ParameterSpec("accel_noise_w", float, 0.1, "Process noise of the estimator's model: variance rate of the "
+                     "error of w' (white)", "m2/s3", min=0.0),
+       ParameterSpec("accel_noise_q", float, 0.1, "Process noise of the estimator's model: variance rate of the "
+                     "error of q' (white)", "rad2/s3", min=0.0),
+       ParameterSpec("disturbance_w", float, 1.0, "Process noise of the estimator's model: variance rate of the "
+                     "derivative of the heave disturbance d_w (a random walk)", "m2/s5", min=0.0),
+       ParameterSpec("feedforward", bool, True, "The constrained laws take the estimated disturbances d_w, d_q as "
+                     "known accelerations (false: the estimates only)"),
+       ParameterSpec("disturbance_q", float, 1.0, "Process noise of the estimator's model: variance rate of the "
+                     "derivative of the pitch disturbance d_q (a random walk)", "rad2/s5", min=0.0)]
+)
+
 _TABLES = {id(specs): spec_table(specs) for specs in
-           (VEHICLE_SPECS, PLANT_OPTION_SPECS, ENVELOPE_SPECS, GAIN_SPECS, ACTIVE_SPECS, LIMIT_SPECS,
-            NOMINAL_OPTION_SPECS, REFERENCE_SPECS, WINDOW_SPECS, OSCILLATION_SPECS, ACTUATOR_SPECS,
-            SENSOR_FAULT_SPECS)}
+           (VEHICLE_SPECS, PLANT_OPTION_SPECS, ENVELOPE_SPECS, GAIN_SPECS, ACTIVE_SPECS, ADAPTATION_SPECS,
+            LIMIT_SPECS, NOMINAL_OPTION_SPECS, REFERENCE_SPECS, WINDOW_SPECS, OSCILLATION_SPECS, ACTUATOR_SPECS,
+            SENSOR_FAULT_SPECS, ESTIMATOR_SPECS)}
 
 
 def default(specs: list[ParameterSpec], name: str) -> Any:

@@ -181,17 +181,19 @@ def plant_outputs(x: tuple, delta_f: float, delta_c: float, p: VehicleParams,
 # ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Envelope:
-    """Limits of the model: the tail's immersion (as a multiple of R) and the body's angle of attack."""
+    """Limits of the model: the tail's immersion (as a multiple of R) and the body's angle of attack; and the depth
+    range of the mission (|z| <= depth_max: beyond, the vehicle has lost its depth)."""
 
     immersion_ratio: float = default_field(ENVELOPE_SPECS, "envelope.immersion_ratio")
     attack_angle_max: float = default_field(ENVELOPE_SPECS, "envelope.attack_angle_max")
+    depth_max: float = default_field(ENVELOPE_SPECS, "envelope.depth_max")
 
 
 def check_envelope(x: tuple, t: float, p: VehicleParams, envelope: Envelope) -> None:
     """Raise :class:`~.specs.EnvelopeError` when the state x at time t is not finite, the tail is immersed deeper
     than ``immersion_ratio`` R in the cavity wall (Eq 13; the planing model (9) describes a tail partly in the
-    wall) or the body's angle of attack atan(|w|/V) exceeds ``attack_angle_max`` (the cavity of (11)-(12) is
-    the steady axisymmetric one)."""
+    wall), the body's angle of attack atan(|w|/V) exceeds ``attack_angle_max`` (the cavity of (11)-(12) is
+    the steady axisymmetric one) or |z| exceeds ``depth_max`` (the vehicle has lost its depth)."""
     z, theta, w, q = x
     for name, value in zip(("z", "theta", "w", "q"), x):
         if not math.isfinite(value):
@@ -205,6 +207,8 @@ def check_envelope(x: tuple, t: float, p: VehicleParams, envelope: Envelope) -> 
     if attack > envelope.attack_angle_max:
         raise EnvelopeError(t, "angle of attack atan(|w|/V)", attack, envelope.attack_angle_max,
                             f"w = {w:.4g} m/s at V = {p.V:g} m/s")
+    if abs(z) > envelope.depth_max:
+        raise EnvelopeError(t, "depth |z|", abs(z), envelope.depth_max, "the vehicle has lost its depth")
 
 
 def rk4_step_in_envelope(x: tuple, delta_f: float, delta_c: float, t: float, h: float, substeps: int,

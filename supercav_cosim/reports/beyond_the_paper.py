@@ -9,7 +9,8 @@ actuator limits; reads the limits fault-grid campaign's ``cases.csv`` (``--campa
 scenarios/campaigns/limits_fault_grid.toml --out docs/campaigns/limits_fault_grid --engine monolithic``; the
 sensor-fault campaign's beside it, ``sensor_grid``), runs ``sensor_faults`` and its two sensor faults alone, and
 the tuning's candidates (``docs/beyond/tuning_ftc_constrained.csv``, made by ``python -m
-supercav_cosim.tuning --out ...``).  It writes ``BEYOND.md`` and its figures into a folder.
+supercav_cosim.tuning --out ...``), and the section on realistic sensors (:mod:`.realistic_sensors`, the
+noise_monte_carlo campaign's results beside the others).  It writes ``BEYOND.md`` and its figures into a folder.
 """
 from __future__ import annotations
 
@@ -44,6 +45,7 @@ from .campaign_findings import (
     tuning_rows,
 )
 from .figures import pyplot, scenario_figure
+from .realistic_sensors import realistic_values
 from .templates import render_template
 
 LIMITS_SCENARIO = "limits_step_faults"
@@ -330,5 +332,6 @@ def write_beyond(out: Path, campaign: Path) -> Path:
         active_verdict=_verdict("ftc_active", active_robust_ok, "one of them") + ".",
         noise_header="| pitch noise std [rad] | " + " | ".join(LAW_NAME[law] for law in LAWS) + " |")
     path = out / "BEYOND.md"
-    path.write_text(render_template("BEYOND.md", values), encoding="utf-8")
+    path.write_text(render_template("BEYOND.md", values)
+                    + render_template("BEYOND_realistic.md", realistic_values(out, campaign.parent)), encoding="utf-8")
     return path

@@ -4,13 +4,30 @@ the reference and the servos' reported positions, computes the command and holds
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from operator import itemgetter
 from typing import Any, Mapping
 
+from ..estimation import (
+    EstimatorConfig,
+    EstimatorMemory,
+    advanced,
+    corrected,
+    servo_positions,
+    steady_state_gains,
+)
 from ..laws import REGISTRY, law_class
 from ..laws.law import ActuatorLimits, ControlGains, ControllerConfig
 from ..nominal import NominalModel
-from ..parameters import GAIN_SPECS, LIMIT_SPECS, NOMINAL_OPTION_SPECS, REFERENCE_SPECS, VEHICLE_SPECS
+from ..parameters import (
+    ESTIMATOR_SPECS,
+    GAIN_SPECS,
+    LIMIT_SPECS,
+    NOMINAL_OPTION_SPECS,
+    REFERENCE_SPECS,
+    SENSOR_SIGNALS,
+    VEHICLE_SPECS,
+)
 from ..reference import (
     ReferenceConfig,
     RefSample,
@@ -47,7 +64,8 @@ class ControllerBlock(Block):
                   + prefixed("limits", prefixed("fin", LIMIT_SPECS, what="Fin: ")
                              + prefixed("cavitator", LIMIT_SPECS, what="Cavitator: "))
                   + prefixed("nominal", VEHICLE_SPECS + NOMINAL_OPTION_SPECS, what="Nominal model: ")
-                  + prefixed("reference", REFERENCE_SPECS, what="Reference: "))
+                  + prefixed("reference", REFERENCE_SPECS, what="Reference: ")
+                  + prefixed("estimator", ESTIMATOR_SPECS, what="Estimator: "))
     INPUTS = [
         SignalSpec("z", "Measured depth z", "m"),
         SignalSpec("theta", "Measured pitch angle theta", "rad"),
@@ -101,12 +119,22 @@ class ControllerBlock(Block):
                    "other laws)", kind=bool, start=False),
         SignalSpec("cavitator_locked", "ftc_active: the cavitator is isolated as locked and the law reconfigured "
                    "(false for the other laws)", kind=bool, start=False),
+    ] + [SignalSpec(f"{s}_hat", f"{what} the law flies on at the sample: the state estimator's estimate "
+                    "(estimator.enabled) or the measured value", unit)
+         for s, what, unit in (("z", "Depth", "m"), ("theta", "Pitch angle", "rad"), ("w", "Body-z velocity", "m/s"),
+                               ("q", "Pitch rate", "rad/s"))] + [
+        SignalSpec("d_w_hat", "Heave disturbance acceleration d_w the state estimator estimates at the sample (0 when "
+                   "it is off)", "m/s2"),
+        SignalSpec("d_q_hat", "Pitch disturbance acceleration d_q the state estimator estimates at the sample (0 when "
+                   "it is off)", "rad/s2"),
     ]
     SAMPLED = True
     #: what an output holds when the law gives it no value: its declared start value
     _UNSET = {s.name: s.start for s in OUTPUTS}
     #: the outputs of a dict of them by name, in OUTPUTS order
     _IN_ORDER = itemgetter(*_UNSET)
+    #: the inputs the law flies on with the estimator: its states in place of the measured, and its disturbances
+    _Flown = namedtuple("Flown", [s.name for s in INPUTS] + ["d_w", "d_q"])
 
     @classmethod
     def configure(cls, values: Mapping[str, Any]) -> ControllerConfig:
@@ -118,12 +146,14 @@ class ControllerBlock(Block):
         return ControllerConfig(law=law, gains=ControlGains.from_values(v),
                                 model=NominalModel(VehicleParams.from_values(nominal), planing),
                                 reference=ReferenceConfig.from_values(unprefixed("reference", v)),
-                                limits=ActuatorLimits.from_values(v), own=law_class(law).own_config(v))
+                                limits=ActuatorLimits.from_values(v), own=law_class(law).own_config(v),
+                                estimator=EstimatorConfig.from_values(unprefixed("estimator", v)))
 
     def reset(self) -> None:
         self.law = law_class(self.config.law)(self.config, self.start_time)
         self._values = dict(self._UNSET)
         self.shaping: ShapedReference | None = None
+        self.estimate = EstimatorMemory() if self.config.estimator.enabled else None
         self._last: tuple | None = None
 
     def _shaping(self, measured, raw: RefSample) -> ShapedReference:
@@ -145,31 +175,69 @@ class ControllerBlock(Block):
             return raw, raw
         return raw, shaped_sample(self._shaping(measured, raw), raw, omega, cfg.model.vehicle.V)
 
+    def _estimated(self, measured, t: float):
+        """(the inputs with the states the law flies on, the estimate and the signals' next sample indices)."""
+        mem, cfg = self.estimate, self.config
+        table = steady_state_gains(cfg.estimator, cfg.model, mem.h) if mem.h else None
+        x, next_sample = corrected(mem, (measured.z, measured.theta, measured.w, measured.q), t, self.start_time,
+                                   cfg.estimator, table)
+        disturbance = x[4:] if cfg.estimator.feedforward else (0.0, 0.0)
+        flown = self._Flown(*measured._replace(z=x[0], theta=x[1], w=x[2], q=x[3]), *disturbance)
+        return flown, (x, next_sample)
+
     def _compute_sample(self, inputs: tuple, t: float):
         measured = self.Inputs._make(inputs)
+        estimate = None
+        if self.estimate is not None:
+            measured, estimate = self._estimated(measured, t)
         raw, ref = self._reference(measured, t)
-        return self.law.sample(measured, ref, t), measured, raw, ref
+        return self.law.sample(measured, ref, t), measured, raw, ref, estimate
 
     def outputs(self, inputs: tuple, t: float) -> tuple:
-        sample, _, _, ref = self._sample(inputs, t)
+        sample, flown, _, ref, estimate = self._sample(inputs, t)
         values = self._values   # the outputs the law does not give hold their start values
         values.update(self.law.outputs(sample, t))
         (values["z_d"], values["theta_d"]), (values["w_d"], values["q_d"]) = ref.x1d, ref.x2d
+        values["z_hat"], values["theta_hat"], values["w_hat"], values["q_hat"] = flown.z, flown.theta, flown.w, flown.q
+        if estimate is not None:
+            values["d_w_hat"], values["d_q_hat"] = estimate[0][4:]
         return self._IN_ORDER(values)
 
     def advance(self, inputs: tuple, t: float, h: float) -> None:
-        sample, measured, raw, ref = self._sample(inputs, t)
+        sample, measured, raw, ref, estimate = self._sample(inputs, t)
         omega = self.config.gains.prefilter_bandwidth
         if omega < math.inf:
             self.shaping = shaping_advance(self._shaping(measured, raw), h, omega)
         self.law.advance(sample, measured, ref, t, h)
+        if estimate is not None:
+            cfg = self.config
+            issued = self.law.outputs(sample, t)
+            positions = servo_positions((measured.delta_f_meas, measured.delta_c_meas),
+                                        (issued["delta_f_cmd"], issued["delta_c_cmd"]), cfg.limits, h)
+            self.estimate = advanced(self.estimate, *estimate, positions, t, h, cfg.estimator, cfg.model)
         self._last = None
 
     def state(self) -> dict:
-        return {**self.law.state(), "shaping": None if self.shaping is None else list(self.shaping)}
+        e = self.estimate
+        estimator = None if e is None else {"x": None if e.x is None else list(e.x),
+                                            "next_sample": list(e.next_sample),
+                                            "history": [[ti, list(xi)] for ti, xi in e.history], "h": e.h}
+        return {**self.law.state(), "shaping": None if self.shaping is None else list(self.shaping),
+                "estimator": estimator}
 
     def restore(self, state: Mapping[str, Any]) -> None:
         self.law.restore(state)
         shaping = state["shaping"]
         self.shaping = None if shaping is None else ShapedReference(*(float(v) for v in state["shaping"]))
+        e = state["estimator"]
+        if (e is None) != (self.estimate is None):
+            raise ValueError("the state's estimator does not match estimator.enabled")
+        if e is not None:
+            x = None if e["x"] is None else tuple(float(v) for v in e["x"])
+            next_sample = tuple(int(v) for v in e["next_sample"])
+            history = tuple((float(ti), tuple(float(v) for v in xi)) for ti, xi in e["history"])
+            if (x is not None and len(x) != 6) or len(next_sample) != len(SENSOR_SIGNALS) or any(
+                    len(xi) != 4 for _, xi in history):
+                raise ValueError("the estimator's state has the wrong shape")
+            self.estimate = EstimatorMemory(x, next_sample, history, float(e["h"]))
         self._last = None

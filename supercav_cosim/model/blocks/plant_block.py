@@ -58,7 +58,8 @@ class PlantBlock(Block):
         vehicle = VehicleParams.from_values({s.name: v[s.name] for s in VEHICLE_SPECS})
         return PlantConfig(vehicle=vehicle, planing_model=table["planing_model"].choice_name(v["planing_model"]),
                            substeps=v["substeps"], initial=State(v["z0"], v["theta0"], v["w0"], v["q0"]),
-                           envelope=Envelope(v["envelope.immersion_ratio"], v["envelope.attack_angle_max"]))
+                           envelope=Envelope(v["envelope.immersion_ratio"], v["envelope.attack_angle_max"],
+                                             v["envelope.depth_max"]))
 
     def reset(self) -> None:
         self.x = self.config.initial

@@ -44,13 +44,15 @@ _NO_CHI = (0.0, 0.0)
 
 def backstepping_command(x: tuple, ref: RefSample, model: NominalModel, gains: ControlGains,
                          robust: tuple[float, float], chi1: tuple[float, float] = _NO_CHI,
-                         chi2: tuple[float, float] = _NO_CHI) -> ControlSample:
+                         chi2: tuple[float, float] = _NO_CHI,
+                         disturbance: tuple[float, float] = _NO_CHI) -> ControlSample:
     """The law shared by (25), (31) and the constrained FTC:
 
     u = -C_bar^-1 (v1 + kappa2 e2 + B_bar x2 + F_g_bar + F_p_bar - x2d' - xi' + Xi(v2) robust),
 
     with the compensated errors v = e - chi of the constrained law; chi = 0 (v = e) gives (25) with robust = 0 and
-    (31) with robust = rho_hat exactly."""
+    (31) with robust = rho_hat exactly.  ``disturbance``: the state estimator's (d_w, d_q), added to F_g_bar as
+    known accelerations (the constrained laws on the estimator, docs/MODEL.md "State estimation"; 0 otherwise)."""
     z, theta, w, q = x
     V = model.vehicle.V
     k1, k2 = gains.kappa1, gains.kappa2
@@ -63,9 +65,9 @@ def backstepping_command(x: tuple, ref: RefSample, model: NominalModel, gains: C
     fg = model.F_g_bar
     fp = model.F_p_bar(theta, w)
     phi = gains.boundary_layer
-    nu0 = ((e1[0] - chi1[0]) + k2[0] * e2[0] + bx[0] + fg[0] + fp[0] - wd_dot - xi_dot[0]
+    nu0 = ((e1[0] - chi1[0]) + k2[0] * e2[0] + bx[0] + fg[0] + disturbance[0] + fp[0] - wd_dot - xi_dot[0]
            + robust[0] * switching_term(e2[0] - chi2[0], phi))
-    nu1 = ((e1[1] - chi1[1]) + k2[1] * e2[1] + bx[1] + fg[1] + fp[1] - qd_dot - xi_dot[1]
+    nu1 = ((e1[1] - chi1[1]) + k2[1] * e2[1] + bx[1] + fg[1] + disturbance[1] + fp[1] - qd_dot - xi_dot[1]
            + robust[1] * switching_term(e2[1] - chi2[1], phi))
     u = matvec2(model.C_bar_inv, -nu0, -nu1)
     return ControlSample(u, e1, e2, xi, u, chi1, chi2)

@@ -38,17 +38,18 @@ So with the cavitator locked there is a design on each wall (the trim's own on i
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Mapping, NamedTuple
 
 from ..actuators import saturation
 from ..level_flight import LOCKABLE, free_trim, level_fin, level_trim, level_trims, linearised
 from ..linalg import lqr_gain
 from ..nominal import NominalModel
-from ..parameters import ACTIVE_SPECS, ACTUATORS, default_field
+from ..parameters import ACTIVE_SPECS, ACTUATORS, ADAPTATION_SPECS, default_field
 from ..reference import RefSample
+from .adaptation import AdaptationBounds
 from .ftc_constrained import ConstrainedFTC, FilterMemory, constrained_ftc_control, optional_float
-from .law import ActuatorLimits, ControlSample, measured_state
+from .law import ActuatorLimits, ControlSample, disturbance_estimate, measured_state
 
 
 @dataclass(frozen=True)
@@ -66,11 +67,13 @@ class ActiveConfig:
     weight_input: float = default_field(ACTIVE_SPECS, "reconfig.weight_input")
     wall_lead: float = default_field(ACTIVE_SPECS, "reconfig.wall_lead")
     wall_band: float = default_field(ACTIVE_SPECS, "reconfig.wall_band")
+    #: the constrained law's robust adaptation (ftc_active is that law plus its monitor)
+    adaptation: AdaptationBounds = field(default_factory=AdaptationBounds)
 
     @classmethod
     def from_values(cls, v: Mapping[str, Any]) -> "ActiveConfig":
-        """From checked flat values named as in :data:`~.parameters.ACTIVE_SPECS`."""
-        return cls(*(v[s.name] for s in ACTIVE_SPECS))
+        """From checked flat values named as in :data:`~.parameters.ACTIVE_SPECS` and ``ADAPTATION_SPECS``."""
+        return cls(*(v[s.name] for s in ACTIVE_SPECS), adaptation=AdaptationBounds.from_values(v))
 
 
 #: a servo moving at less than this fraction of the believed rate through a run of detections is slow
@@ -250,7 +253,7 @@ class ActiveFTC(ConstrainedFTC):
     designs made so far."""
 
     name = "ftc_active"
-    PARAMETERS = ACTIVE_SPECS
+    PARAMETERS = ADAPTATION_SPECS + ACTIVE_SPECS
     #: it is ftc_constrained plus its monitor: a scenario's [controller.ftc_constrained] first, then its own table
     SCENARIO_TABLES = ("ftc_constrained", "ftc_active")
 
@@ -277,9 +280,9 @@ class ActiveFTC(ConstrainedFTC):
         """The monitors on the reported positions, then the constrained law's sample or, with one actuator locked,
         the reconfigured law; and the monitors' memory after the sample."""
         cfg, mem, f = self.config, self.active, self.filter
-        x = measured_state(measured)
+        x, d = measured_state(measured), disturbance_estimate(measured)
         positions = (measured.delta_f_meas, measured.delta_c_meas)
-        sample = constrained_ftc_control(x, ref, cfg.model, cfg.gains, self.rho_hat, f, cfg.limits, t)
+        sample = constrained_ftc_control(x, ref, cfg.model, cfg.gains, self.rho_hat, f, cfg.limits, t, d)
         dt = 0.0 if mem.t_prev is None else t - mem.t_prev
         previous = f.command if f.t_prev is not None else (None, None)
         monitors = tuple(monitor_update(m, positions[i], previous[i], t, dt, cfg.own, cfg.limits.rate[i])
@@ -297,7 +300,7 @@ class ActiveFTC(ConstrainedFTC):
             seen_now = [m.rate != old.rate for m, old in zip(monitors, mem.monitors)]
             if any(seen_now) and f.t_prev is not None:
                 f = f._replace(command=tuple(positions[i] if seen_now[i] else f.command[i] for i in range(2)))
-            sample = constrained_ftc_control(x, ref, cfg.model, cfg.gains, self.rho_hat, f, limits, t)
+            sample = constrained_ftc_control(x, ref, cfg.model, cfg.gains, self.rho_hat, f, limits, t, d)
         if not locked:
             return sample, new
         if len(locked) == 2 or f.t_prev is None:  # nothing left to steer with: hold the commands

@@ -7,16 +7,25 @@ the filter memory is passed in and returned.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 from typing import Any, Mapping, NamedTuple
 
 from ..actuators import saturation
 from ..nominal import NominalModel
+from ..parameters import ADAPTATION_SPECS
 from ..reference import RefSample
 from ..vehicle import matvec2
-from .adaptation import advance_adaptation
+from .adaptation import AdaptationBounds, advance_adaptation
 from .backstepping import backstepping_command
 from .ftc import AdaptiveFTC
-from .law import ActuatorLimits, ControlGains, ControlSample, measured_state
+from .law import ActuatorLimits, ControlGains, ControlSample, disturbance_estimate, measured_state
+
+
+@dataclass(frozen=True)
+class ConstrainedConfig:
+    """ftc_constrained's own configuration: the robust modifications of its adaptation (32)."""
+
+    adaptation: AdaptationBounds = field(default_factory=AdaptationBounds)
 
 
 class FilterMemory(NamedTuple):
@@ -67,13 +76,13 @@ def command_filter(u_law: tuple[float, float], previous: tuple[float, float], dt
 
 def constrained_ftc_control(x: tuple, ref: RefSample, model: NominalModel, gains: ControlGains,
                             rho_hat: tuple[float, float], memory: FilterMemory, limits: ActuatorLimits,
-                            t: float) -> ControlSample:
+                            t: float, disturbance: tuple[float, float] = (0.0, 0.0)) -> ControlSample:
     """Constrained adaptive FTC: the law (31) in the compensated errors v1 = e1 - chi1, v2 = e2 - chi2,
 
     u_law = -C_bar^-1 (v1 + kappa2 e2 + B_bar x2 + F_g_bar + F_p_bar - x2d' - xi' + Xi(v2) rho_hat),
 
     issued through :func:`command_filter` (``u``; ``u_law`` is kept in the sample for the compensator)."""
-    s = backstepping_command(x, ref, model, gains, rho_hat, memory.chi1, memory.chi2)
+    s = backstepping_command(x, ref, model, gains, rho_hat, memory.chi1, memory.chi2, disturbance)
     if memory.t_prev is None:
         # the first sample sets the actuators' position within the magnitude limits (the filter starts at its
         # input, as in Farrell et al.; the actuator block's first sample does the same, model/actuators.py)
@@ -119,9 +128,15 @@ def advance_filter_memory(sample: ControlSample, t: float, h: float, model: Nomi
 
 class ConstrainedFTC(AdaptiveFTC):
     """ftc_constrained: (31) in the compensated errors, issued through :func:`command_filter` within the limits the
-    law believes in (``limits.*``); (32) driven by v2 = e2 - chi2.  Its memory: rho_hat and the filter's."""
+    law believes in (``limits.*``); (32) driven by v2 = e2 - chi2, with the robust modifications ``adaptation.*``
+    (:class:`~.adaptation.AdaptationBounds`).  Its memory: rho_hat and the filter's."""
 
     name = "ftc_constrained"
+    PARAMETERS = ADAPTATION_SPECS
+
+    @classmethod
+    def own_config(cls, values: Mapping[str, Any]) -> ConstrainedConfig:
+        return ConstrainedConfig(AdaptationBounds.from_values(values))
 
     def reset(self) -> None:
         super().reset()
@@ -130,11 +145,12 @@ class ConstrainedFTC(AdaptiveFTC):
     def sample(self, measured, ref: RefSample, t: float) -> ControlSample:
         cfg = self.config
         return constrained_ftc_control(measured_state(measured), ref, cfg.model, cfg.gains, self.rho_hat,
-                                       self.filter, cfg.limits, t)
+                                       self.filter, cfg.limits, t, disturbance_estimate(measured))
 
     def advance(self, sample: ControlSample, measured, ref: RefSample, t: float, h: float) -> None:
         cfg = self.config
-        self.rho_hat = advance_adaptation(self.rho_hat, sample.v2, t, h, cfg.gains, self.start_time)
+        self.rho_hat = advance_adaptation(self.rho_hat, sample.v2, t, h, cfg.gains, self.start_time,
+                                          cfg.own.adaptation)
         self.filter = advance_filter_memory(sample, t, h, cfg.model, cfg.gains)
 
     def state(self) -> dict:

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, Mapping, NamedTuple
 
 from ..actuators import saturation
+from ..estimation import EstimatorConfig
 from ..nominal import NominalModel
 from ..parameters import GAIN_SPECS, LAWS, LIMIT_SPECS, default, default_field
 from ..reference import ReferenceConfig, RefSample, reference_sample
@@ -81,8 +82,9 @@ class ActuatorLimits:
 @dataclass(frozen=True)
 class ControllerConfig:
     """Everything the controller block is parameterised by: the law's name, the shared gains, the nominal model
-    (16)-(17), the reference, the actuator limits the laws believe in, and the law's own configuration
-    (``own``: built by the law from its own parameters, ``ControlLaw.PARAMETERS``; None for a law without)."""
+    (16)-(17), the reference, the actuator limits the laws believe in, the law's own configuration
+    (``own``: built by the law from its own parameters, ``ControlLaw.PARAMETERS``; None for a law without), and the
+    state estimator the laws fly on when it is enabled (model/estimation.py)."""
 
     law: str = "ftc"
     gains: ControlGains = field(default_factory=ControlGains)
@@ -90,6 +92,7 @@ class ControllerConfig:
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     limits: ActuatorLimits = field(default_factory=ActuatorLimits)
     own: Any = None
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
 
     def reference_at(self, t: float) -> RefSample:
         """The built-in reference at t (the nominal V sets the pitch reference of depth profiles)."""
@@ -127,6 +130,11 @@ def sample_outputs(s: ControlSample, rho_hat: tuple[float, float], epsilon: floa
 def measured_state(measured) -> tuple[float, float, float, float]:
     """(z, theta, w, q) of the controller's named inputs."""
     return measured.z, measured.theta, measured.w, measured.q
+
+
+def disturbance_estimate(measured) -> tuple[float, float]:
+    """(d_w, d_q) the state estimator gives with the inputs it replaced (model/estimation.py), (0, 0) without one."""
+    return getattr(measured, "d_w", 0.0), getattr(measured, "d_q", 0.0)
 
 
 class ControlLaw:
