@@ -92,9 +92,11 @@ def on_one_core(engine: str, stop: float, repeat: int) -> float:
     return float(r.stdout.split()[-1])
 
 
-#: the controller's estimator as realistic_sensors sets it (scenarios/realistic_sensors.toml): its cost per step
-ESTIMATOR_SETTINGS = {"estimator.enabled": 1, "estimator.w.measured": 0, "estimator.z.period": 0.02,
-                      "estimator.z.delay": 0.02, "estimator.theta.period": 0.01, "estimator.q.period": 0.005}
+def estimator_settings() -> dict:
+    """The controller's estimator parameters as realistic_sensors sets them (scenarios/realistic_sensors.toml, with
+    the beliefs it takes from the sensor block): its cost per step."""
+    values = load_scenario("realistic_sensors").controller_parameters("ftc_constrained")
+    return {k: int(v) if isinstance(v, bool) else v for k, v in values.items() if k.startswith("estimator.")}
 
 
 def c_call_costs(fmu_dir: Path) -> dict:
@@ -111,11 +113,12 @@ def c_call_costs(fmu_dir: Path) -> dict:
         outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
         d = extract(str(fmu))
         variants = {md.coSimulation.modelIdentifier: ""}
-        if ESTIMATOR_SETTINGS.keys() <= {v.name for v in md.modelVariables}:
+        settings = estimator_settings()
+        if settings.keys() <= {v.name for v in md.modelVariables}:
             # the controller once more with the state estimator on, as realistic_sensors flies it
             vr = {v.name: (v.type, v.valueReference) for v in md.modelVariables}
             variants[f"{md.coSimulation.modelIdentifier} + estimator"] = ",".join(
-                f"{vr[k][0][0].lower()}{vr[k][1]}={v}" for k, v in ESTIMATOR_SETTINGS.items())
+                f"{vr[k][0][0].lower()}{vr[k][1]}={v!r}" for k, v in settings.items())
         for label, parameters in variants.items():
             r = subprocess.run([str(exe), d, md.coSimulation.modelIdentifier, md.guid, "200000",
                                 ",".join(map(str, ins)), ",".join(map(str, outs)), parameters],

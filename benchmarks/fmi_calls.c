@@ -2,9 +2,9 @@
  *
  * usage: fmi_calls FMU_DIR MODEL_IDENTIFIER GUID N "IN_VR,IN_VR,..." "OUT_VR,OUT_VR,..." ["PARAMETERS"]
  * Instantiates, sets the optional parameters ("b12=1,r40=0.02": Boolean or Real value reference = value),
- * initialises, takes one step (what an FMU does once, at its first step, is not a per-step cost), then times N
- * calls of each: fmi2SetReal of all inputs, fmi2GetReal of all outputs, and N/100 of fmi2DoStep (h = 1 ms), and
- * prints "set US", "get US", "step US": microseconds per call.
+ * initialises, takes 20 steps (what an FMU does once, e.g. the estimator's gain design at its second sample, is
+ * not a per-step cost), then times N calls of each: fmi2SetReal of all inputs, fmi2GetReal of all outputs, and
+ * N/100 of fmi2DoStep (h = 1 ms), and prints "set US", "get US", "step US": microseconds per call.
  */
 #include <dlfcn.h>
 #include <stdio.h>
@@ -75,7 +75,11 @@ int main(int argc, char **argv)
     fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
     fmi2EnterInitializationMode(c);
     fmi2ExitInitializationMode(c);
-    if (fmi2DoStep(c, 0.0, 1e-3, fmi2True) != fmi2OK) return 7;
+    /* a few steps before the timing: the controller's state estimator designs its gains once, at its second
+       sample (docs/MODEL.md, "State estimation"), a one-time cost that is not a step's */
+    const long warmup = 20;
+    for (long k = 0; k < warmup; ++k)
+        if (fmi2DoStep(c, 1e-3 * (double)k, 1e-3, fmi2True) != fmi2OK) return 7;
     double t0 = now();
     for (long k = 0; k < n; ++k) {
         in[0] = 1e-9 * (double)k;
@@ -87,7 +91,7 @@ int main(int argc, char **argv)
     double t2 = now();
     long steps = n / 100 > 0 ? n / 100 : 1;
     for (long k = 0; k < steps; ++k)
-        if (fmi2DoStep(c, 1e-3 * (double)(k + 1), 1e-3, fmi2True) != fmi2OK) return 7;
+        if (fmi2DoStep(c, 1e-3 * (double)(k + warmup), 1e-3, fmi2True) != fmi2OK) return 7;
     double t3 = now();
     printf("set %.4f\nget %.4f\nstep %.4f\n", 1e6 * (t1 - t0) / n, 1e6 * (t2 - t1) / n, 1e6 * (t3 - t2) / steps);
     fmi2FreeInstance(c);

@@ -226,3 +226,22 @@ def test_a_vehicle_beyond_the_depth_envelope_has_lost_its_depth():
     with pytest.raises(EnvelopeError, match="lost its depth") as e:
         check_envelope((50.5, 0.0, 0.0, 0.0), 2.5, p, envelope)
     assert (e.value.time, e.value.value, e.value.limit) == (2.5, 50.5, 50.0)
+
+
+# ---- the estimator in the FMU -------------------------------------------------------------------------------------
+@pytest.mark.parametrize("law", ["ftc_constrained", "ftc_active"])
+def test_the_fmus_estimator_is_the_libraries_to_the_bit(fmus, law):
+    """realistic_sensors (sampled, delayed, quantized and noisy sensors, w not measured, the estimator and the bounded
+    adaptation on) for 1 s co-simulated on the FMUs and in the in-process loop: the same numbers, the estimates too
+    (an independent path: the FMU runs the estimator through its FMI variables and state)."""
+    from pathlib import Path
+
+    from supercav_cosim.loop.scenario import load_scenario
+    from supercav_cosim.loop.simulation import simulate
+    s = load_scenario("realistic_sensors", ["simulation.stop=1.0", f'simulation.laws=["{law}"]'])
+    mono = simulate(s, law, "monolithic")
+    co = simulate(s, law, "cosim", fmu_dir=Path(fmus["SupercavitatingVehicle"]).parent)
+    assert np.array_equal(mono.data, co.data)
+    # the estimate is not the measurement: w is not measured, and the depth estimate is not the held sample
+    assert np.all(mono["sensors.w_meas"] == 0.0) and np.ptp(mono["controller.w_hat"]) > 0.5
+    assert not np.array_equal(mono["controller.z_hat"], mono["sensors.z_meas"])

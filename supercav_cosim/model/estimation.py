@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Any, Mapping, NamedTuple
 
 from .linalg import Matrix, identity, matmul, transpose
@@ -73,10 +73,15 @@ class EstimatorConfig:
         return cls(v["enabled"], signals, (v["accel_noise_w"], v["accel_noise_q"]),
                    (v["disturbance_w"], v["disturbance_q"]), v["feedforward"])
 
-    @property
+    @cached_property
     def measured(self) -> tuple[int, ...]:
         """Indices (into z, theta, w, q) of the signals the estimator takes."""
         return tuple(i for i, b in enumerate(self.signals) if b.measured)
+
+    @cached_property
+    def longest_delay(self) -> float:
+        """The longest delay of a measured signal: how far back the estimator keeps its estimates."""
+        return max((self.signals[i].delay for i in self.measured), default=0.0)
 
 
 def linear_model(model: NominalModel) -> Matrix:
@@ -253,8 +258,13 @@ def predicted(x: tuple, positions: tuple[float, float], model: NominalModel, h: 
 def advanced(memory: EstimatorMemory, x: tuple, next_sample: tuple, positions: tuple[float, float], t: float,
              h: float, config: EstimatorConfig, model: NominalModel) -> EstimatorMemory:
     """The memory at t + h: the prediction from the corrected x, and x at t in the delayed signals' history."""
-    longest = max((b.delay for b in config.signals if b.measured), default=0.0)
+    longest = config.longest_delay
     history = memory.history
     if longest > 0.0:
-        history = tuple((ti, xi) for ti, xi in history if ti >= t - longest - h - TIME_TOLERANCE) + ((t, x[:4]),)
+        # the history is in time order: drop from its front what no delayed sample will ask for any more
+        cutoff = t - longest - h - TIME_TOLERANCE
+        old = 0
+        while old < len(history) and history[old][0] < cutoff:
+            old += 1
+        history = history[old:] + ((t, x[:4]),)
     return EstimatorMemory(predicted(x, positions, model, h), next_sample, history, memory.h or h)

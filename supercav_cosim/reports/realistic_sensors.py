@@ -54,20 +54,21 @@ def realistic_rows() -> list[str]:
 
 
 def long_run_rows() -> list[str]:
-    """300 s runs: realistic_sensors, limits_step_faults with and without the bounded adaptation (its leakage),
-    each with the depth envelope of realistic_sensors: outcome, max |z - z_d| over the last 20 s, rho_hat_1's
+    """300 s runs: realistic_sensors, limits_step_faults with and without the bounded adaptation (its leakage), both
+    scenarios with a depth envelope of 50 m: outcome, max |z - z_d| over the last 20 s, rho_hat_1's
     largest over 100-200 s and 200-300 s and their ratio."""
     cases = (("realistic_sensors", REALISTIC_SCENARIO, []),
-             ("limits_step_faults, (32) as printed", "limits_step_faults", ["plant.envelope.depth_max=50.0"]),
-             ("limits_step_faults, adaptation.leakage = 0.2", "limits_step_faults",
-              ["plant.envelope.depth_max=50.0", "controller.ftc_constrained.adaptation.leakage=0.2"]))
+             ("limits_step_faults, (32) as printed (no leakage)", "limits_step_faults",
+              ["controller.ftc_constrained.adaptation.leakage=0.0"]),
+             ("limits_step_faults (adaptation.leakage = 0.2)", "limits_step_faults", []))
     rows = []
     for label, name, sets in cases:
         s = load_scenario(name, [f"simulation.stop={LONG_STOP}"] + sets)
         tr, lost = _run(s, "ftc_constrained")
         t, rho = tr.time, tr["controller.rho_hat_1"]
         if lost is not None:
-            rows.append(f"| {label} | lost its depth at {lost.time:.1f} s ({lost.reason}) | | | | |")
+            reason = lost.reason.replace("|", "\\|")  # a table cell
+            rows.append(f"| {label} | lost its depth at {lost.time:.1f} s ({reason}) | | | | |")
             continue
         err = window_max(t, tr["plant.z"] - tr["controller.z_d"], LONG_STOP - 20.0, LONG_STOP)
         before, last = window_max(t, rho, 100.0, 200.0), window_max(t, rho, 200.0, 300.0)
@@ -114,4 +115,5 @@ def realistic_values(out: Path, campaigns: Path) -> dict[str, str]:
     """The template values of the section."""
     return {"realistic_table": "\n".join(realistic_rows()), "long_run_table": "\n".join(long_run_rows()),
             "noise_sweep": "\n".join(noise_sweep(out)),
-            "noise_campaign": "\n".join(campaign_lines(campaigns / "noise_monte_carlo"))}
+            "noise_campaign": "\n".join(campaign_lines(campaigns / "noise_monte_carlo")),
+            "long_campaign": "\n".join(campaign_lines(campaigns / "long_monte_carlo"))}

@@ -154,6 +154,7 @@ class ControllerBlock(Block):
         self._values = dict(self._UNSET)
         self.shaping: ShapedReference | None = None
         self.estimate = EstimatorMemory() if self.config.estimator.enabled else None
+        self._gains: tuple | None = None   # (h, the estimator's gain table for h)
         self._last: tuple | None = None
 
     def _shaping(self, measured, raw: RefSample) -> ShapedReference:
@@ -178,7 +179,11 @@ class ControllerBlock(Block):
     def _estimated(self, measured, t: float):
         """(the inputs with the states the law flies on, the estimate and the signals' next sample indices)."""
         mem, cfg = self.estimate, self.config
-        table = steady_state_gains(cfg.estimator, cfg.model, mem.h) if mem.h else None
+        table = None
+        if mem.h:
+            if self._gains is None or self._gains[0] != mem.h:  # one lookup per step size, not per step
+                self._gains = (mem.h, steady_state_gains(cfg.estimator, cfg.model, mem.h))
+            table = self._gains[1]
         x, next_sample = corrected(mem, (measured.z, measured.theta, measured.w, measured.q), t, self.start_time,
                                    cfg.estimator, table)
         disturbance = x[4:] if cfg.estimator.feedforward else (0.0, 0.0)
