@@ -204,6 +204,12 @@ def test_an_unknown_master_is_refused(fmus):
 
 
 # ---- Ctrl-C ------------------------------------------------------------------------------------------------
+def _sigint_by_default():
+    """The child's SIGINT at its default, whatever this process inherited: a shell that starts a job in the
+    background (``cmd &``) ignores SIGINT in it and its children, and Python then keeps it ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("master", ["c", "python"])
 def test_ctrl_c_stops_the_run_and_writes_nothing(fmus, tmp_path, master):
     """SIGINT while the loop steps (a progress line has been printed): exit 130 with 'interrupted', promptly,
@@ -215,7 +221,7 @@ def test_ctrl_c_stops_the_run_and_writes_nothing(fmus, tmp_path, master):
                              "--fmu-dir", str(fmu_dir), "--master", master, "--set", "simulation.stop=400",
                              "--set", 'simulation.laws=["ftc"]'],
                             stderr=subprocess.PIPE, text=True, cwd=tmp_path,
-                            env=os.environ | {"PYTHONPATH": str(ROOT)})
+                            env=os.environ | {"PYTHONPATH": str(ROOT)}, preexec_fn=_sigint_by_default)
     try:
         for line in proc.stderr:
             if line.strip().startswith("t ="):   # the progress line: the loop is stepping
