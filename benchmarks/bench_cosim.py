@@ -107,13 +107,13 @@ def c_call_costs(fmu_dir: Path) -> dict:
     subprocess.run(["gcc", "-O2", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
                     str(ROOT / "benchmarks" / "fmi_calls.c"), "-o", str(exe), "-ldl"], check=True)
     out = {}
+    settings = estimator_settings()
     for fmu in sorted(fmu_dir.glob("*.fmu")):
         md = read_model_description(str(fmu))
         ins = [v.valueReference for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
         outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
         d = extract(str(fmu))
         variants = {md.coSimulation.modelIdentifier: ""}
-        settings = estimator_settings()
         if settings.keys() <= {v.name for v in md.modelVariables}:
             # the controller once more with the state estimator on, as realistic_sensors flies it
             vr = {v.name: (v.type, v.valueReference) for v in md.modelVariables}
