@@ -9,7 +9,9 @@ from supercav_cosim.loop.catalog import scenario_dir
 from supercav_cosim.loop.scenario import load_scenario
 from supercav_cosim.loop.simulation import Diverged, simulate
 from supercav_cosim.model.blocks import controller_block
-from supercav_cosim.model.laws.ftc_active import ActiveConfig, Monitor, monitor_update, reconfiguration
+from supercav_cosim.model.laws.ftc_active import ActiveConfig
+from supercav_cosim.model.laws.monitor import Monitor, monitor_update
+from supercav_cosim.model.laws.reconfiguration import reconfiguration
 from supercav_cosim.model.linalg import care
 from supercav_cosim.model.nominal import NominalModel
 
@@ -112,7 +114,7 @@ def test_with_the_fin_locked_the_law_takes_the_trim_whose_pitch_is_stable():
 def test_a_locked_actuator_is_asked_for_a_position_it_can_show_it_reaches():
     """The probe: the two-actuator trim (fin 5.69 deg) when it is more than twice the release threshold
     (2 x 0.5 deg) from the lock angle, else the lock angle moved by 1 deg towards it."""
-    from supercav_cosim.model.laws.ftc_active import probe_command
+    from supercav_cosim.model.laws.reconfiguration import probe_command
     trim, thr = math.radians(5.69), math.radians(0.5)
     assert probe_command(trim, math.radians(20.0), thr) == trim
     assert math.degrees(probe_command(trim, math.radians(6.0), thr)) == pytest.approx(5.0)

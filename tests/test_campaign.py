@@ -52,6 +52,10 @@ def _table(path):
     ('[random]\n"plant.sigma" = { triangular = [0.02, 0.03] }', "random.plant.sigma", "expected one of"),
     ('[random]\n"plant.sigma" = { uniform = [0.03, 0.02] }', "random.plant.sigma.uniform", "low <= high"),
     ('[random]\n"plant.sigma" = { normal = [0.03, nan] }', "random.plant.sigma.normal", "finite"),
+    ('[random]\n"sensors.z.noise.seed" = { integers = [1, 2.5] }', "random.sensors.z.noise.seed.integers",
+     "two integers"),
+    ('[random]\n"sensors.z.noise.seed" = { integers = [9, 2] }', "random.sensors.z.noise.seed.integers", "low <= high"),
+    ('[random]\n"sensors.z.noise.seed" = { integers = [-5, 2] }', "random.sensors.z.noise.seed", "must be >="),
     ('[success]\n"max_abs_error.depth" = { below = 0.05 }', "success.max_abs_error.depth", "signal"),
     ('[success]\n"max_abs_error.z" = { window = [5.0, 1.0], below = 0.05 }', "success.max_abs_error.z.window",
      "t0 < t1"),
@@ -82,6 +86,12 @@ def test_cases_are_the_grid_product_times_reproducible_draws(tmp_path):
     assert len(a) == 1 * 2 * 2 * 3 and a == b
     assert all(0.029 <= v["plant.sigma"] <= 0.031 for v in a)
     assert len({case_id(v) for v in a}) == len(a)
+
+
+def test_integers_draw_seeds_from_both_ends_included(tmp_path):
+    p = _write(tmp_path, SMALL + '[random]\nsamples = 200\nseed = 3\n"sensors.z.noise.seed" = { integers = [5, 7] }\n')
+    drawn = [v["sensors.z.noise.seed"] for v in cases(load_campaign(p))]
+    assert set(drawn) == {5, 6, 7} and all(isinstance(v, int) for v in drawn)
 
 
 def test_wilson_interval_by_hand():

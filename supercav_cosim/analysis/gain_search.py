@@ -28,7 +28,7 @@ import numpy as np
 
 from ..loop.scenario import load_scenario
 from ..loop.simulation import Diverged, simulate
-from ..model.parameters import ACTIVE_SPECS
+from ..model.parameters import ACTIVE_SPECS, SEQUENTIAL_TEST_PARAMETERS
 from .metrics import tracking_errors, window_max
 
 #: the shipped scenario the gains are tuned on (a name or a path, as load_scenario takes)
@@ -52,7 +52,8 @@ CASE_BOUND = (12.0, 0.05)
 ROBUSTNESS_GAINS = ("kappa1_1", "kappa1_2", "kappa2_1", "kappa2_2", "lambda", "gamma", "epsilon0", "rho_hat0_1",
                     "rho_hat0_2", "boundary_layer", "filter_bandwidth")
 #: ftc_active's: those, the prefilter's bandwidth, the monitor's thresholds and the reconfigured law's weights
-ACTIVE_ROBUSTNESS = ROBUSTNESS_GAINS + ("prefilter_bandwidth",) + tuple(s.name for s in ACTIVE_SPECS)
+ACTIVE_ROBUSTNESS = ROBUSTNESS_GAINS + ("prefilter_bandwidth",) + tuple(
+    s.name for s in ACTIVE_SPECS if s.name not in SEQUENTIAL_TEST_PARAMETERS and s.choices is None)
 #: the lock case of the robustness check: the cavitator locked at 3 deg from 9 s (scenarios/campaigns/lock_in_place)
 LOCK_CASE = ("faults.cavitator.stuck.enabled=true", "faults.cavitator.stuck.hold=false",
              "faults.cavitator.stuck.angle=0.0524", "faults.cavitator.stuck.onset=9.0")

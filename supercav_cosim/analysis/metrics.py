@@ -13,6 +13,7 @@ import numpy as np
 
 from ..cosim.trajectory import Trajectory
 from ..loop.scenario import SIGNALS, Scenario
+from ..model.parameters import FDI_TESTS
 from .feasibility import lock_is_feasible
 
 
@@ -112,6 +113,12 @@ def _first_at_or_after(t: np.ndarray, flags: np.ndarray, t0: float) -> float | N
 FEASIBILITY_EVERY = 0.5
 
 
+def _time_after(t: np.ndarray, flags: np.ndarray, t0: float) -> float | None:
+    """Time from t0 to the first row at or after it where ``flags`` holds (None: never)."""
+    first = _first_at_or_after(t, flags, t0)
+    return None if first is None else first - t0
+
+
 def _holdable_through(traj: Trajectory, scenario: Scenario, locked: str, u_max_free: float, rows: np.ndarray) -> bool:
     """Whether :func:`~.feasibility.lock_is_feasible` holds at the first of ``rows`` (the lock's onset) and every
     :data:`FEASIBILITY_EVERY` s after it: for the locked deflection reaching the vehicle there, the free
@@ -143,15 +150,33 @@ def _locks(traj: Trajectory, scenario: Scenario, law: str) -> dict:
     with the free one within u_max."""
     t = traj.time
     faults = scenario.config("faults")
-    # ftc_active's detection threshold (the other laws report no residual, so none is detected)
-    threshold = scenario.controller_parameters(law)["fdi.residual_threshold"]
-    out: dict[str, Any] = {"false_isolations": 0}
+    parameters = scenario.controller_parameters(law)
+    # ftc_active's detection: the threshold test's residual above its threshold, or the sequential test's alarm
+    # (the other laws report no residual and no alarm, so none is detected)
+    sequential = parameters["fdi.test"] == FDI_TESTS["cusum"]
+    threshold = parameters["fdi.residual_threshold"]
+    # false alarms: alarms raised while the actuator's servo had no fault (no lock, no slowing down); counted only
+    # where the residual was ever nonzero, else they are vacuous (residual_nonzero says which)
+    out: dict[str, Any] = {"false_isolations": 0, "false_alarms": 0, "residual_nonzero": False}
     for actuator, f, letter in (("fin", faults.fin, "f"), ("cavitator", faults.cavitator, "c")):
         locked = traj[f"controller.{actuator}_locked"] > 0.5
+        alarm = traj[f"controller.{actuator}_alarm"] > 0.5
+        residual = traj[f"controller.{actuator}_residual"]
         w = f.stuck_window
         in_window = (t >= w.onset - 1e-9) & (t < w.end - 1e-9) if w.enabled else np.zeros(len(t), bool)
         rises = np.nonzero(locked[1:] & ~locked[:-1])[0] + 1
         out["false_isolations"] += int(np.sum(~in_window[rises])) + int(locked[0] and not in_window[0])
+        servo_fault = in_window.copy()
+        slowing = f.fault_onsets(scenario.start).get("rate_limit")
+        if slowing is not None:
+            servo_fault |= (t >= slowing - 1e-9) & (t < f.rate_window.end - 1e-9)
+        alarm_rises = np.nonzero(alarm[1:] & ~alarm[:-1])[0] + 1
+        out["false_alarms"] += int(np.sum(~servo_fault[alarm_rises])) + int(alarm[0] and not servo_fault[0])
+        out["residual_nonzero"] = out["residual_nonzero"] or bool(np.any(residual != 0.0))
+        if slowing is not None and slowing < scenario.stop:
+            slow = traj[f"controller.{actuator}_slow"] > 0.5
+            out[f"slow_{actuator}"] = {"onset": slowing, "rate": f.rate,
+                                       "isolation_time": _time_after(t, slow, slowing)}
         if not w.enabled or w.onset >= scenario.stop:
             continue
         # the row of the onset; a run that ended before it gives its last row (the lock it would have met)
@@ -162,7 +187,7 @@ def _locks(traj: Trajectory, scenario: Scenario, law: str) -> dict:
         at_onset, low, high = float(reaching[0]), float(np.min(reaching)), float(np.max(reaching))
         other = faults.cavitator if actuator == "fin" else faults.fin
         feasible = _holdable_through(traj, scenario, actuator, other.u_max, rows)
-        detected = _first_at_or_after(t, (traj[f"controller.{actuator}_residual"] > threshold) & in_window, w.onset)
+        detected = _first_at_or_after(t, (alarm if sequential else residual > threshold) & in_window, w.onset)
         isolated = _first_at_or_after(t, locked & in_window, w.onset)
         released = (_first_at_or_after(t, ~locked, w.end) if w.end < scenario.stop and isolated is not None
                     else None)

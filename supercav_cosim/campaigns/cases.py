@@ -34,6 +34,8 @@ def cases(campaign: Campaign) -> list[dict[str, Any]]:
                     values[key] = rng.uniform(args[0], args[1])
                 elif kind == "normal":
                     values[key] = rng.gauss(args[0], args[1])
+                elif kind == "integers":
+                    values[key] = rng.randint(args[0], args[1])
                 else:
                     values[key] = args[rng.randrange(len(args))]
             out.append(values)

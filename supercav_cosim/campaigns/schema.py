@@ -15,7 +15,7 @@ from ..loop.scenario import SIGNALS, load_scenario
 from ..loop.toml_tables import ScenarioError, law_list, read_header, read_toml
 
 TOP_KEYS = {"description", "scenario", "laws", "grid", "sweep", "random", "success"}
-DISTRIBUTIONS = {"uniform": 2, "normal": 2, "choice": None}
+DISTRIBUTIONS = {"uniform": 2, "normal": 2, "integers": 2, "choice": None}
 #: metrics a success bound may name, as "<metric>.<signal>"
 BOUNDED_METRICS = ("max_abs_error", "final_error", "iae", "recovery_time")
 #: the file in a results folder that names the campaign run there
@@ -215,11 +215,17 @@ def _distribution(source: str, key: str, spec: Any, check) -> tuple[str, list]:
     kind, args = next(iter(spec.items()))
     if not isinstance(args, list) or not args or (DISTRIBUTIONS[kind] and len(args) != DISTRIBUTIONS[kind]):
         raise CampaignError(source, f"random.{key}.{kind}", args,
-                            "expected [low, high]" if kind == "uniform" else
+                            "expected [low, high]" if kind in ("uniform", "integers") else
                             "expected [mean, standard deviation]" if kind == "normal" else "expected a list")
     if kind == "choice":
         for v in args:
             check(key, v, f"random.{key}.choice")
+        return kind, args
+    if kind == "integers":  # a seed and the like: an integer drawn uniformly from low to high, both included
+        if any(isinstance(a, bool) or not isinstance(a, int) for a in args) or args[1] < args[0]:
+            raise CampaignError(source, f"random.{key}.{kind}", args, "expected two integers, low <= high")
+        for v in args:
+            check(key, v, f"random.{key}.{kind}")
         return kind, args
     if any(isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(a) for a in args):
         raise CampaignError(source, f"random.{key}.{kind}", args, "expected two finite numbers")

@@ -30,15 +30,29 @@ def _flatten(law_metrics: Mapping[str, Any]) -> dict[str, Any]:
     for w in law_metrics.get("max_abs_error", []):
         for s in SIGNALS:
             row[f"max_abs_error[{w['window'][0]:g},{w['window'][1]:g}].{s}"] = w.get(s)
-    locks = law_metrics.get("locks") or {}
+    row.update(_monitor_columns(law_metrics.get("locks") or {}))
+    return row
+
+
+def _monitor_columns(locks: Mapping[str, Any]) -> dict[str, Any]:
+    """The columns of the locks' metrics (metrics.py ``_locks``): false isolations and alarms, feasibility, each
+    lock's times (``lock.fin.isolation_time``), each slowed servo's (``slow.fin.isolation_time``)."""
+    row: dict[str, Any] = {}
     if "false_isolations" in locks:  # lock.fin.isolation_time ...; feasible: level flight holdable through every lock
+        held = {k: v for k, v in locks.items() if isinstance(v, dict) and not k.startswith("slow_")}
         row["false_isolations"] = locks["false_isolations"]
-        row["feasible"] = all(v["feasible"] for k, v in locks.items() if k != "false_isolations")
-        row["trim_exists"] = all(v["trim_exists"] for k, v in locks.items() if k != "false_isolations")
-        for actuator, lock in locks.items():
-            if actuator != "false_isolations":
-                for key, v in lock.items():
-                    row[f"lock.{actuator}.{key}"] = v
+        for key in ("false_alarms", "residual_nonzero"):
+            if key in locks:
+                row[key] = locks[key]
+        row["feasible"] = all(v["feasible"] for v in held.values())
+        row["trim_exists"] = all(v["trim_exists"] for v in held.values())
+        for actuator, lock in held.items():
+            for key, v in lock.items():
+                row[f"lock.{actuator}.{key}"] = v
+        for name, slow in locks.items():  # slow.fin.isolation_time: a servo slowed down, and when it was seen
+            if name.startswith("slow_"):
+                for key, v in slow.items():
+                    row[f"slow.{name[5:]}.{key}"] = v
     return row
 
 

@@ -10,8 +10,9 @@ One section per component of the loop (:data:`~.description.LOOP`), plus the run
     [controller]   gains: kappa1_1 kappa1_2 kappa2_1 kappa2_2 lambda gamma epsilon0 rho_hat0_1
                    rho_hat0_2 boundary_layer filter_bandwidth
     [controller.nominal]  the controller's nominal vehicle: Table 1 names and planing_model
-    [controller.limits.fin], [controller.limits.cavitator]  u_max, rate: the limits ftc_constrained believes
-                   in; by default the actuator block's faults.<actuator>.u_max and rate_limit.rate
+    [controller.limits.fin], [controller.limits.cavitator]  u_max, rate, natural_frequency, damping: the limits
+                   and the servo the constrained laws believe in; by default the actuator block's
+                   faults.<actuator>.u_max, rate_limit.rate, servo.natural_frequency and servo.damping
     [controller.<law>]  (law: ftc, backstepping, ftc_constrained, ftc_active) gains for that law only, over
                    [controller]; ftc_active takes [controller.ftc_constrained] first (it is that law plus its
                    monitor), then its own table, which also holds the monitor's fdi.* and reconfig.* values
@@ -74,7 +75,8 @@ SENSOR_BLOCK = "sensors"
 #: where a scenario gives the actuators' physical limits: actuators.<fin|cavitator>.<key>, the key naming the
 #: actuator block's parameter <fin|cavitator>.<name> (:func:`_actuator_limits`)
 ACTUATOR_LIMITS_SECTION = "actuators"
-ACTUATOR_LIMIT_KEYS = {"u_max": "u_max", "rate": "rate_limit.rate"}
+ACTUATOR_LIMIT_KEYS = {"u_max": "u_max", "rate": "rate_limit.rate", "natural_frequency": "servo.natural_frequency",
+                       "damping": "servo.damping"}
 
 SIGNALS = ("z", "theta", "w", "q")
 #: Default recovery tolerances: the paper's 5e-4 m for z (Fig 9); for the others, about what Figs 11-16
@@ -269,7 +271,7 @@ def _controller(source: str, raw: Mapping[str, Any], faults: Mapping[str, Any],
     controller_values.pop("law")
     # the constrained law believes the actuator block's limits unless [controller.limits] says otherwise
     for actuator in ACTUATORS:
-        for limit, fault_key in (("u_max", "u_max"), ("rate", "rate_limit.rate")):
+        for limit, fault_key in ACTUATOR_LIMIT_KEYS.items():
             if f"limits.{actuator}.{limit}" not in controller_given:
                 controller_values[f"limits.{actuator}.{limit}"] = faults[f"{actuator}.{fault_key}"]
     _estimator_beliefs(source, controller_values, controller_given, sensors)

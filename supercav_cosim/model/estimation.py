@@ -64,6 +64,7 @@ class EstimatorConfig:
     disturbance_noise: tuple[float, float] = (default(ESTIMATOR_SPECS, "disturbance_w"),
                                               default(ESTIMATOR_SPECS, "disturbance_q"))
     feedforward: bool = default(ESTIMATOR_SPECS, "feedforward")
+    planing_model: int = default(ESTIMATOR_SPECS, "planing_model")  # a code of parameters.RECONFIG_PLANING
 
     @classmethod
     def from_values(cls, v: Mapping[str, Any]) -> "EstimatorConfig":
@@ -71,7 +72,7 @@ class EstimatorConfig:
         signals = tuple(SignalBelief(v[f"{s}.measured"], v[f"{s}.period"], v[f"{s}.delay"], v[f"{s}.std"],
                                      v[f"{s}.initial"]) for s in _SIGNALS)
         return cls(v["enabled"], signals, (v["accel_noise_w"], v["accel_noise_q"]),
-                   (v["disturbance_w"], v["disturbance_q"]), v["feedforward"])
+                   (v["disturbance_w"], v["disturbance_q"]), v["feedforward"], v["planing_model"])
 
     @cached_property
     def measured(self) -> tuple[int, ...]:

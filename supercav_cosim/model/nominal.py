@@ -7,9 +7,10 @@ with B_bar = J^-1 B, C_bar = J^-1 C, F_g_bar = J^-1 F_g, F_p_bar = J^-1 F_plane.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
+from .parameters import ESTIMATOR_PLANING
 from .plant import planing_force
 from .specs import ParameterError
 from .vehicle import Mat2, VehicleParams, inverse2, matmul2, matvec2
@@ -102,3 +103,11 @@ class NominalModel:
         x1d = (a[0][0] * z + a[0][1] * theta + w, a[1][0] * z + a[1][1] * theta + q)
         x2d = self.x2_dot(w, q, theta, u)
         return (x1d[0], x1d[1], x2d[0], x2d[1])
+
+
+def with_planing(model: NominalModel, code: int) -> NominalModel:
+    """``model`` with the planing reading ``code`` of :data:`~.parameters.ESTIMATOR_PLANING` (``nominal``, and
+    ``law`` to begin with: as it is), for a part of the controller that models planing otherwise than its law
+    (ftc_active's reconfigured law, the state estimator)."""
+    name = next(n for n, c in ESTIMATOR_PLANING.items() if c == code)
+    return model if name in ("nominal", "law", model.planing_model) else replace(model, planing_model=name)

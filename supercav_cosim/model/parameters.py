@@ -29,6 +29,18 @@ LAW_DECLARATIONS = {
                       "reconfiguration to the other (beyond the paper)"),
 }
 LAWS = {name: code for name, (code, _) in LAW_DECLARATIONS.items()}
+#: the planing reading ftc_active's reconfigured law is designed with: one of PLANING_MODELS, or the nominal model's
+RECONFIG_PLANING = {**PLANING_MODELS, "nominal": 3}
+#: the planing reading of the estimator's model: one of RECONFIG_PLANING, or the law's (the nominal model's, and
+#: reconfig.planing_model while ftc_active flies its reconfigured law)
+ESTIMATOR_PLANING = {**RECONFIG_PLANING, "law": 4}
+#: ftc_active's detection tests (docs/MODEL.md, "Active FTC" and "Fault detection under noise"): the residual
+#: against a threshold (an ideal servo's), or a two-sided CUSUM on the residual against the servo model
+FDI_TESTS = {"threshold": 0, "cusum": 1}
+#: the CUSUM's default false-alarm figure: a mean of 1e9 samples between false alarms per actuator (1e6 s at 1 ms),
+#: for white Gaussian residuals of std fdi.residual_std; fdi.cusum_threshold's default follows from it
+#: (model/laws/ftc_active.py, :func:`cusum_threshold`)
+CUSUM_FALSE_ALARM_SAMPLES = 1e9
 #: Sources of the controller's reference (docs/MODEL.md, "References").
 REFERENCE_KINDS = {"external": 0, "setpoint": 1, "step": 2, "ramp": 3, "sine": 4}
 #: The two actuators of the actuator block, in the order of its inputs and outputs.
@@ -137,7 +149,33 @@ ACTIVE_SPECS: list[ParameterSpec] = [
                   "in the choice of wall, e = z - z_d + lead z'", "s", min=0.0),
     ParameterSpec("reconfig.wall_band", float, 0.02, "ftc_active, cavitator locked: the law changes walls when e "
                   "leaves +-this on the side the current wall makes worse", "m", min=0.0),
+    ParameterSpec("fdi.test", int, FDI_TESTS["threshold"], "ftc_active: detection test, 0 = threshold (|residual| "
+                  "above fdi.residual_threshold: an ideal servo's exact positions), 1 = cusum (a two-sided CUSUM on "
+                  "the residual against the servo model, for noisy and lagging positions)", min=0, max=1,
+                  choices=FDI_TESTS),
+    ParameterSpec("fdi.residual_std", float, 8.726646259971648e-4, "ftc_active, cusum: standard deviation of the "
+                  "residual of a healthy servo (its position sensor's noise, resolution and deadband; default 0.05 "
+                  "deg)", "rad", min=0.0, min_exclusive=True),
+    ParameterSpec("fdi.cusum_drift", float, 1.0, "ftc_active, cusum: reference value nu of the CUSUM, in units "
+                  "of fdi.residual_std (half the smallest mean shift detected at once)", "1", min=0.0),
+    ParameterSpec("fdi.cusum_threshold", float, 9.888780101921844, "ftc_active, cusum: alarm threshold h of the "
+                  "CUSUM, in units of fdi.residual_std; the default gives 1e9 samples between false alarms per "
+                  "actuator with nu = 1 (Siegmund's approximation, docs/MODEL.md)", "1", min=0.0,
+                  min_exclusive=True),
+    ParameterSpec("fdi.still_band", float, 6.1086523819801535e-3, "ftc_active, cusum: after an alarm, an actuator "
+                  "whose reported position stays within +-this of its value at the alarm through fdi.persistence "
+                  "is locked; one that moves more than twice this, slower than the rate believed, is slow (default "
+                  "0.35 deg)", "rad", min=0.0, min_exclusive=True),
+    ParameterSpec("reconfig.planing_model", int, RECONFIG_PLANING["nominal"], "ftc_active, one actuator locked: "
+                  "planing force reading of the model the reconfigured law is designed on: 0 = paper, 1 = restoring, "
+                  "2 = off, 3 = the nominal model's (nominal.planing_model)", min=0, max=3, choices=RECONFIG_PLANING),
+    ParameterSpec("fdi.servo_tolerance", float, 0.2, "ftc_active, cusum: how well the servo's dynamics are known: "
+                  "the residual's spread grows by this fraction of the servo model's distance to its command "
+                  "(0.2: natural frequency and damping known to about 20 %)", "1", min=0.0),
 ]
+#: ftc_active's parameters that only the sequential test (fdi.test = cusum) reads, and the choice of test
+SEQUENTIAL_TEST_PARAMETERS = ("fdi.test", "fdi.residual_std", "fdi.cusum_drift", "fdi.cusum_threshold",
+                              "fdi.still_band", "fdi.servo_tolerance")
 #: the robust adaptation of ftc_constrained and ftc_active (docs/MODEL.md, "Bounded adaptation"): projection of
 #: rho_hat onto [0, rho_max], a leakage that does not vanish, a dead zone on |v2|; the defaults give (32) as printed
 ADAPTATION_SPECS: list[ParameterSpec] = [
@@ -162,6 +200,11 @@ LIMIT_SPECS: list[ParameterSpec] = [
                   "(inf = none)", "rad", min=0.0, min_exclusive=True, allow_inf=True),
     ParameterSpec("rate", float, math.inf, "Rate limit the ftc_constrained law keeps its command within "
                   "(inf = none)", "rad/s", min=0.0, min_exclusive=True, allow_inf=True),
+    ParameterSpec("natural_frequency", float, math.inf, "Servo natural frequency the constrained laws believe in: "
+                  "their compensator and ftc_active's monitor run this servo model (inf = an ideal servo)", "rad/s",
+                  min=0.0, min_exclusive=True, allow_inf=True),
+    ParameterSpec("damping", float, 0.7, "Servo damping ratio the constrained laws believe in", "1", min=0.0,
+                  min_exclusive=True, max=10.0),
 ]
 #: the controller's nominal model (16)-(17) beyond Table 1
 NOMINAL_OPTION_SPECS: list[ParameterSpec] = [
@@ -229,6 +272,24 @@ ACTUATOR_SPECS: list[ParameterSpec] = (
                 + _oscillation_specs("effectiveness g", "1", 1.0))
     + prefixed("bias", _window_specs("additive fault d(t) = offset + amplitude sin(omega t + phase) (Eqs 18, 42)")
                 + _oscillation_specs("additive fault d", "rad", 0.0))
+    + prefixed("servo", [
+        # the servo behind the fault stage (docs/MODEL.md, "Servo"): inf = ideal, the position reaches the
+        # saturated, rate-limited command at the sample, which every scenario before the servo flew
+        ParameterSpec("natural_frequency", float, math.inf, "Servo position loop: natural frequency omega_n of "
+                      "p'' = omega_n^2 (sat(u) - p) - 2 zeta omega_n p', its speed within rate_limit.rate and its "
+                      "position within u_max (inf = ideal: the position reaches the command at the sample, as it "
+                      "does when omega_n h > 100)", "rad/s", min=0.0, min_exclusive=True, allow_inf=True),
+        ParameterSpec("damping", float, 0.7, "Servo position loop: damping ratio zeta (with a finite "
+                      "natural_frequency)", "1", min=0.0, min_exclusive=True, max=10.0),
+        ParameterSpec("sensor.noise_std", float, 0.0, "Servo position sensor: standard deviation of the Gaussian "
+                      "noise of the reported position (0 = none)", "rad", min=0.0),
+        ParameterSpec("sensor.seed", int, 0, "Servo position sensor: seed of its noise sequence (the same seed "
+                      "gives the same draws in every engine and importer)", min=0, max=2147483647),
+        ParameterSpec("sensor.quantization", float, 0.0, "Servo position sensor: resolution; the reported position "
+                      "rounded to the nearest multiple (0 = none)", "rad", min=0.0),
+        ParameterSpec("sensor.deadband", float, 0.0, "Servo position sensor: deadband; the reported position "
+                      "changes only when the sensed one leaves it by more than this (0 = none)", "rad", min=0.0),
+    ])
     + prefixed("stuck", _window_specs("stuck-actuator fault") + [
         ParameterSpec("hold", bool, True, "Stuck at the position at onset (true) or at stuck.angle (false)"),
         ParameterSpec("angle", float, 0.0, "Angle the actuator is stuck at when hold is false", "rad"),
@@ -307,6 +368,10 @@ ESTIMATOR_SPECS: list[ParameterSpec] = (
                      "error of q' (white)", "rad2/s3", min=0.0),
        ParameterSpec("disturbance_w", float, 1.0, "Process noise of the estimator's model: variance rate of the "
                      "derivative of the heave disturbance d_w (a random walk)", "m2/s5", min=0.0),
+       ParameterSpec("planing_model", int, ESTIMATOR_PLANING["nominal"], "Planing force reading of the estimator's "
+                     "model: 0 = paper, 1 = restoring, 2 = off, 3 = the nominal model's (nominal.planing_model), 4 = "
+                     "the law's (the nominal model's, and ftc_active's reconfig.planing_model while it flies its "
+                     "reconfigured law)", min=0, max=4, choices=ESTIMATOR_PLANING),
        ParameterSpec("feedforward", bool, True, "The constrained laws take the estimated disturbances d_w, d_q as "
                      "known accelerations (false: the estimates only)"),
        ParameterSpec("disturbance_q", float, 1.0, "Process noise of the estimator's model: variance rate of the "

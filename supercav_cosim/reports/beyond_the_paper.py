@@ -46,6 +46,7 @@ from .campaign_findings import (
 )
 from .figures import pyplot, scenario_figure
 from .realistic_sensors import realistic_values
+from .realistic_servo import servo_values
 from .templates import render_template
 
 LIMITS_SCENARIO = "limits_step_faults"
@@ -333,5 +334,6 @@ def write_beyond(out: Path, campaign: Path) -> Path:
         noise_header="| pitch noise std [rad] | " + " | ".join(LAW_NAME[law] for law in LAWS) + " |")
     path = out / "BEYOND.md"
     path.write_text(render_template("BEYOND.md", values)
-                    + render_template("BEYOND_realistic.md", realistic_values(out, campaign.parent)), encoding="utf-8")
+                    + render_template("BEYOND_realistic.md", realistic_values(out, campaign.parent))
+                    + render_template("BEYOND_servo.md", servo_values(campaign.parent)), encoding="utf-8")
     return path

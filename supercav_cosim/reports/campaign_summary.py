@@ -37,19 +37,44 @@ def lock_lines(rows: list[Mapping[str, str]], laws: list[str]) -> list[str]:
     columns."""
     if not any(r.get("feasible") for r in rows):
         return []
+    note = _residual_note(rows, laws)
     if not any(r.get(f"lock.{a}.onset") for r in rows for a in ("fin", "cavitator")):
         return render_lines("campaign_no_locks.md",
-                            {"false_isolations": ", ".join(f"{law} {_false_isolations(rows, law)}" for law in laws)})
+                            {"false_isolations": ", ".join(f"{law} {_false_isolations(rows, law)}" for law in laws),
+                             "false_alarms": ", ".join(f"{law} {_false_alarms(rows, law)}" for law in laws),
+                             "residual_note": note})
     feasible = [r for r in rows if r.get("feasible") == "true"]
     with_trim = [r for r in rows if r.get("trim_exists") == "true"]
     return render_lines("campaign_locks.md", {"feasible_rates": "\n".join(_rate_rows(feasible, laws, errors=False)),
                                               "trim_rates": "\n".join(_rate_rows(with_trim, laws, errors=False)),
-                                              "monitor_rows": "\n".join(_monitor_rows(rows, laws))})
+                                              "monitor_rows": "\n".join(_monitor_rows(rows, laws)),
+                                              "residual_note": note})
 
 
 def _false_isolations(rows: list[Mapping[str, str]], law: str) -> int:
     """How many times ftc_active's monitor isolated an actuator that was not locked, over ``law``'s cases."""
     return sum(int(float(r.get("false_isolations") or 0)) for r in rows if r["law"] == law)
+
+
+def _false_alarms(rows: list[Mapping[str, str]], law: str) -> int | str:
+    """How many times ftc_active's test fired on a servo without a fault, over ``law``'s cases ("-" for a table
+    made before they were counted)."""
+    if not any("false_alarms" in r for r in rows):
+        return "-"
+    return sum(int(float(r.get("false_alarms") or 0)) for r in rows if r["law"] == law)
+
+
+def _residual_note(rows: list[Mapping[str, str]], laws: list[str]) -> str:
+    """Over how many of each law's cases the monitor's residual was ever nonzero: where it never was (ideal
+    servos reporting exactly), no alarm is no evidence."""
+    if not any("residual_nonzero" in r for r in rows):
+        return "(This table was made before the monitor's residual was recorded per case.)"
+    counts = []
+    for law in laws:
+        mine = [r for r in rows if r["law"] == law]
+        counts.append(f"{law} {sum(r.get('residual_nonzero') == 'true' for r in mine)} of {len(mine)}")
+    return ("Cases whose monitor residual was ever nonzero (only there do no false alarms count as evidence): "
+            + ", ".join(counts) + ".")
 
 
 def _monitor_rows(rows: list[Mapping[str, str]], laws: list[str]) -> list[str]:
@@ -70,7 +95,7 @@ def _monitor_rows(rows: list[Mapping[str, str]], laws: list[str]) -> list[str]:
             ended = [r for r in locks if r.get(f"lock.{actuator}.end")]
             released = sum(1 for r in ended if r.get(f"lock.{actuator}.release_time"))
             lines.append(f"| {law} | {actuator} | {len(locks)} | {' | '.join(cells)} | {released} of {len(ended)} | "
-                         f"{false} |")
+                         f"{false} | {_false_alarms(rows, law)} |")
     return lines
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from ..actuators import ActuatorFaults, ActuatorState, actuator_output
+from ..actuators import POSITION_STREAMS, ActuatorFaults, ActuatorState, actuator_output
 from ..parameters import ACTUATOR_SPECS, ACTUATORS
 from ..specs import SignalSpec, checked_values, prefixed, unprefixed
 from ..windows import window_times
@@ -35,8 +35,8 @@ class ActuatorConfig:
 
     def output(self, u: tuple, t: float, states: tuple[ActuatorState, ActuatorState]):
         """((fin sample, cavitator sample), new states) for u = (delta_f_cmd, delta_c_cmd) sampled at t."""
-        fin, sf = actuator_output(u[0], t, self.fin, states[0])
-        cav, sc = actuator_output(u[1], t, self.cavitator, states[1])
+        fin, sf = actuator_output(u[0], t, self.fin, states[0], POSITION_STREAMS[0])
+        cav, sc = actuator_output(u[1], t, self.cavitator, states[1], POSITION_STREAMS[1])
         return (fin, cav), (sf, sc)
 
 
@@ -57,10 +57,12 @@ class ActuatorBlock(Block):
         SignalSpec("g_c", "Cavitator effectiveness Gamma_g,2 at the sample (Eqs 18, 41)", "1", start=1.0),
         SignalSpec("d_f", "Fin additive fault Gamma_d,1 at the sample (Eqs 18, 42)", "rad"),
         SignalSpec("d_c", "Cavitator additive fault Gamma_d,2 at the sample (Eqs 18, 42)", "rad"),
-        SignalSpec("delta_f_pos", "Fin servo position at the sample, as the servo reports it: after saturation, rate "
-                   "limit and lock, before Gamma_g and Gamma_d; held over the step", "rad"),
+        SignalSpec("delta_f_pos", "Fin servo position at the sample, as the servo reports it: after saturation, servo "
+                   "(rate limit) and lock, through its position sensor, before Gamma_g and Gamma_d; held over the "
+                   "step", "rad"),
         SignalSpec("delta_c_pos", "Cavitator servo position at the sample, as the servo reports it: after "
-                   "saturation, rate limit and lock, before Gamma_g and Gamma_d; held over the step", "rad"),
+                   "saturation, servo (rate limit) and lock, through its position sensor, before Gamma_g and "
+                   "Gamma_d; held over the step", "rad"),
     ]
     SAMPLED = True
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
+from dataclasses import replace
 from operator import itemgetter
 from typing import Any, Mapping
 
@@ -18,8 +19,10 @@ from ..estimation import (
 )
 from ..laws import REGISTRY, law_class
 from ..laws.law import ActuatorLimits, ControlGains, ControllerConfig
-from ..nominal import NominalModel
+from ..nominal import NominalModel, with_planing
 from ..parameters import (
+    ACTUATORS,
+    ESTIMATOR_PLANING,
     ESTIMATOR_SPECS,
     GAIN_SPECS,
     LIMIT_SPECS,
@@ -111,10 +114,10 @@ class ControllerBlock(Block):
         SignalSpec("chi2_1", "Compensation state chi2 of e2_1 at the sample (ftc_constrained; 0 otherwise)", "m/s"),
         SignalSpec("chi2_2", "Compensation state chi2 of e2_2 at the sample (ftc_constrained; 0 otherwise)",
                    "rad/s"),
-        SignalSpec("fin_residual", "ftc_active: |reported fin position - previous fin command| at the sample (0 "
-                   "for the other laws)", "rad"),
-        SignalSpec("cavitator_residual", "ftc_active: |reported cavitator position - previous cavitator command| at "
-                   "the sample (0 for the other laws)", "rad"),
+        SignalSpec("fin_residual", "ftc_active: |reported fin position - where the servo model has it| at the "
+                   "sample (with an ideal servo the previous fin command; 0 for the other laws)", "rad"),
+        SignalSpec("cavitator_residual", "ftc_active: |reported cavitator position - where the servo model has it| "
+                   "at the sample (with an ideal servo the previous cavitator command; 0 for the other laws)", "rad"),
         SignalSpec("fin_locked", "ftc_active: the fin is isolated as locked and the law reconfigured (false for the "
                    "other laws)", kind=bool, start=False),
         SignalSpec("cavitator_locked", "ftc_active: the cavitator is isolated as locked and the law reconfigured "
@@ -127,7 +130,11 @@ class ControllerBlock(Block):
                    "it is off)", "m/s2"),
         SignalSpec("d_q_hat", "Pitch disturbance acceleration d_q the state estimator estimates at the sample (0 when "
                    "it is off)", "rad/s2"),
-    ]
+    ] + [SignalSpec(f"{a}_alarm", f"ftc_active: the monitor's test has fired on the {a} (residual above "
+                    f"fdi.residual_threshold, or a CUSUM alarm until its isolation ends) or the {a} is locked (false "
+                    "for the other laws)", kind=bool, start=False) for a in ACTUATORS] + [
+        SignalSpec(f"{a}_slow", f"ftc_active: the {a} is isolated as slow, the law flying on the rate seen (false "
+                   "for the other laws)", kind=bool, start=False) for a in ACTUATORS]
     SAMPLED = True
     #: what an output holds when the law gives it no value: its declared start value
     _UNSET = {s.name: s.start for s in OUTPUTS}
@@ -154,6 +161,8 @@ class ControllerBlock(Block):
         self._values = dict(self._UNSET)
         self.shaping: ShapedReference | None = None
         self.estimate = EstimatorMemory() if self.config.estimator.enabled else None
+        self._estimator_model = with_planing(self.config.model, self.config.estimator.planing_model)
+        self._law_models: dict[str, NominalModel] = {}
         self._gains: tuple | None = None   # (h, the estimator's gain table for h)
         self._last: tuple | None = None
 
@@ -182,7 +191,7 @@ class ControllerBlock(Block):
         table = None
         if mem.h:
             if self._gains is None or self._gains[0] != mem.h:  # one lookup per step size, not per step
-                self._gains = (mem.h, steady_state_gains(cfg.estimator, cfg.model, mem.h))
+                self._gains = (mem.h, steady_state_gains(cfg.estimator, self._estimator_model, mem.h))
             table = self._gains[1]
         x, next_sample = corrected(mem, (measured.z, measured.theta, measured.w, measured.q), t, self.start_time,
                                    cfg.estimator, table)
@@ -217,10 +226,25 @@ class ControllerBlock(Block):
         if estimate is not None:
             cfg = self.config
             issued = self.law.outputs(sample, t)
-            positions = servo_positions((measured.delta_f_meas, measured.delta_c_meas),
-                                        (issued["delta_f_cmd"], issued["delta_c_cmd"]), cfg.limits, h)
-            self.estimate = advanced(self.estimate, *estimate, positions, t, h, cfg.estimator, cfg.model)
+            positions = self.law.servo_positions(sample) or servo_positions(
+                (measured.delta_f_meas, measured.delta_c_meas), (issued["delta_f_cmd"], issued["delta_c_cmd"]),
+                cfg.limits, h)
+            self.estimate = advanced(self.estimate, *estimate, positions, t, h, cfg.estimator,
+                                     self._estimating_model(sample))
         self._last = None
+
+    def _estimating_model(self, sample) -> NominalModel:
+        """The estimator's model at this sample: ``estimator.planing_model``'s, or with ``law`` the planing reading
+        the law flies on then (ftc_active's reconfigured law's while an actuator is locked)."""
+        cfg = self.config
+        if cfg.estimator.planing_model != ESTIMATOR_PLANING["law"]:
+            return self._estimator_model
+        name = self.law.planing_model(sample)
+        if name is None or name == cfg.model.planing_model:
+            return self._estimator_model
+        if name not in self._law_models:  # built once: the model's matrices are cached on it
+            self._law_models[name] = replace(cfg.model, planing_model=name)
+        return self._law_models[name]
 
     def state(self) -> dict:
         e = self.estimate

@@ -17,6 +17,12 @@ healthy servo with those limits has reached it exactly.  The residual is r_k = |
 Loss of effectiveness and the additive fault act after the servo's position (Eq 18), so they leave r = 0:
 they are the adaptive law's business, not the monitor's.
 
+That is the threshold test (``fdi.test`` = threshold, the default), for ideal servos that report their position
+exactly.  For a real servo (lagging, reporting with noise) there is the sequential test (``fdi.test`` = cusum,
+:func:`sequential_update`): a CUSUM on the residual against the law's servo model, whose threshold follows from a
+stated false-alarm rate, and isolation of a lock and of a slow servo from what the reported position did after
+the alarm (docs/MODEL.md, "Fault detection under noise").
+
 Reconfiguration: the locked actuator's deflection is a known input.  The level-flight trim with it locked
 (:func:`~..level_flight.level_trim`, on the controller's nominal model) gives the pitch theta*, the body-z velocity w*
 and the free actuator's deflection u*; the full model (1)-(15) with the nominal parameters is linearised there
@@ -38,202 +44,19 @@ So with the cavitator locked there is a design on each wall (the trim's own on i
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import replace
 from typing import Any, Mapping, NamedTuple
 
 from ..actuators import saturation
-from ..level_flight import LOCKABLE, free_trim, level_fin, level_trim, level_trims, linearised
-from ..linalg import lqr_gain
-from ..nominal import NominalModel
-from ..parameters import ACTIVE_SPECS, ACTUATORS, ADAPTATION_SPECS, default_field
+from ..level_flight import free_trim
+from ..nominal import NominalModel, with_planing
+from ..parameters import ACTIVE_SPECS, ACTUATORS, ADAPTATION_SPECS, FDI_TESTS
 from ..reference import RefSample
-from .adaptation import AdaptationBounds
+from .active_config import ActiveConfig
 from .ftc_constrained import ConstrainedFTC, FilterMemory, constrained_ftc_control, optional_float
 from .law import ActuatorLimits, ControlSample, disturbance_estimate, measured_state
-
-
-@dataclass(frozen=True)
-class ActiveConfig:
-    """The monitor's thresholds and the reconfigured law's LQR weights (:data:`~..parameters.ACTIVE_SPECS`)."""
-
-    residual_threshold: float = default_field(ACTIVE_SPECS, "fdi.residual_threshold")
-    motion_threshold: float = default_field(ACTIVE_SPECS, "fdi.motion_threshold")
-    persistence: float = default_field(ACTIVE_SPECS, "fdi.persistence")
-    release_threshold: float = default_field(ACTIVE_SPECS, "fdi.release_threshold")
-    weight_depth: float = default_field(ACTIVE_SPECS, "reconfig.weight_depth")
-    weight_integral: float = default_field(ACTIVE_SPECS, "reconfig.weight_integral")
-    weight_pitch: float = default_field(ACTIVE_SPECS, "reconfig.weight_pitch")
-    weight_rates: float = default_field(ACTIVE_SPECS, "reconfig.weight_rates")
-    weight_input: float = default_field(ACTIVE_SPECS, "reconfig.weight_input")
-    wall_lead: float = default_field(ACTIVE_SPECS, "reconfig.wall_lead")
-    wall_band: float = default_field(ACTIVE_SPECS, "reconfig.wall_band")
-    #: the constrained law's robust adaptation (ftc_active is that law plus its monitor)
-    adaptation: AdaptationBounds = field(default_factory=AdaptationBounds)
-
-    @classmethod
-    def from_values(cls, v: Mapping[str, Any]) -> "ActiveConfig":
-        """From checked flat values named as in :data:`~.parameters.ACTIVE_SPECS` and ``ADAPTATION_SPECS``."""
-        return cls(*(v[s.name] for s in ACTIVE_SPECS), adaptation=AdaptationBounds.from_values(v))
-
-
-#: a servo moving at less than this fraction of the believed rate through a run of detections is slow
-SLOW_FRACTION = 0.95
-
-
-class Monitor(NamedTuple):
-    """One actuator's monitor between samples."""
-
-    position: float | None = None        # the position reported at the previous sample
-    suspect_since: float | None = None   # start of the run of samples detected and still
-    locked: bool = False
-    angle: float = 0.0                   # the lock angle, when locked
-    residual: float = 0.0
-    slow_since: float | None = None      # start of the run of samples detected and moving
-    speed: float = 0.0                   # the fastest the servo moved during that run, rad/s
-    rate: float = math.inf               # the servo's rate as the monitor has seen it (inf: as believed)
-
-
-def monitor_update(m: Monitor, position: float, previous_command: float | None, t: float, dt: float,
-                   cfg: ActiveConfig, believed_rate: float = math.inf) -> Monitor:
-    """The monitor after the sample at t (see the module docstring); ``previous_command`` is None at the first
-    sample (nothing to compare with); ``believed_rate`` is the rate limit the law believes in, rad/s."""
-    residual = 0.0 if previous_command is None else abs(position - previous_command)
-    if m.locked:
-        if abs(position - m.angle) > cfg.release_threshold:
-            return Monitor(position, residual=residual, rate=m.rate)
-        return m._replace(position=position, residual=residual)
-    if residual <= cfg.residual_threshold or m.position is None or dt <= 0.0:
-        return Monitor(position, residual=residual, rate=m.rate)
-    moved = abs(position - m.position)
-    if moved <= cfg.motion_threshold * dt:   # detected and still: a lock once it lasts
-        since = t if m.suspect_since is None else m.suspect_since
-        locked = t - since >= cfg.persistence - 1e-9
-        return Monitor(position, since, locked, position if locked else 0.0, residual, rate=m.rate)
-    # detected and moving: slow once it lasts without ever reaching the believed rate
-    since = t if m.slow_since is None else m.slow_since
-    speed = max(m.speed, moved / dt)
-    rate = m.rate
-    if t - since >= cfg.persistence - 1e-9 and speed < SLOW_FRACTION * min(believed_rate, m.rate):
-        rate = speed
-    return Monitor(position, None, False, 0.0, residual, since, speed, rate)
-
-
-class Reconfiguration(NamedTuple):
-    """The law for one locked actuator: the trim it regulates to and the LQR gain of the free actuator.
-
-    ``serves`` is "depth" (``gain`` over (z - z_d, theta - theta*, w - w*, q, sigma_z)) or, with the cavitator
-    locked, "walls" (``walls``: a "depth" design on the upper and on the lower wall); ``free`` is the free
-    actuator's index (0 fin, 1 cavitator); ``feasible`` is the trim's (:class:`~..level_flight.Trim`), ``reason``
-    says why not."""
-
-    locked: str
-    angle: float
-    free: int
-    serves: str
-    theta: float
-    w: float
-    u_trim: float
-    gain: tuple[float, ...]
-    feasible: bool
-    reason: str = ""
-    walls: tuple["Reconfiguration", ...] = ()
-
-
-def _depth_gain(a4, b4, cfg: ActiveConfig) -> tuple[float, ...]:
-    """The LQR gain over (z - z_d, theta - theta*, w - w*, q, sigma_z) of (A, b) with sigma' = z - z_d."""
-    a = [row + [0.0] for row in a4] + [[1.0, 0.0, 0.0, 0.0, 0.0]]
-    b = [[x] for x in b4] + [[0.0]]
-    q = [[0.0] * 5 for _ in range(5)]
-    for i, wgt in enumerate((cfg.weight_depth, cfg.weight_pitch, 0.1 * cfg.weight_rates, cfg.weight_rates,
-                             cfg.weight_integral)):
-        q[i][i] = wgt
-    return tuple(lqr_gain(a, b, q, [[cfg.weight_input]])[0])
-
-
-def _fin_locked_trim(angle: float, p, planing: str, u_max_free: float):
-    """With the fin locked, the first feasible trim (:func:`~..level_flight.level_trims`' order) whose pitch dynamics
-    are stable: the pitch cannot be controlled, so a trim whose pitch mode diverges (on the upper wall, about 45 /s
-    with the fin at 10-22 deg) cannot be held; else the first stable one (the law clips the cavitator to its limit);
-    else :func:`~..level_flight.level_trim`'s."""
-    trims = level_trims("fin", angle, p, planing, u_max_free)
-    stable = [t for t in trims if t.pitch_stable]
-    if stable:
-        return next((t for t in stable if t.feasible), stable[0])
-    return next((t for t in trims if t.feasible), trims[0] if trims else None)
-
-
-#: the walls' designs are linearised this far into the wall beyond the band |theta| <= (R_c - R)/L, rad
-WALL_MARGIN = math.radians(0.1)
-
-
-def reconfiguration(locked: str, angle: float, model: NominalModel, u_max_free: float,
-                    cfg: ActiveConfig) -> Reconfiguration:
-    """The reconfigured law with actuator ``locked`` held at ``angle`` (rad), designed on the controller's
-    nominal model (see the module docstring); ``u_max_free`` is the free actuator's magnitude limit."""
-    if locked not in LOCKABLE:
-        raise ValueError(f"locked must be one of {LOCKABLE}, not {locked!r}")
-    p, planing = model.vehicle, model.planing_model
-    free = 0 if locked == "cavitator" else 1
-    trim = (_fin_locked_trim(angle, p, planing, u_max_free) if locked == "fin"
-            else level_trim(locked, angle, p, planing, u_max_free))
-    if trim is None:
-        theta, w, u_trim, feasible, reason = 0.0, 0.0, 0.0, False, "no level trim with |theta| <= 10 deg"
-    else:
-        theta, w, feasible, reason = trim.theta, trim.w, trim.feasible, trim.reason
-        u_trim = max(-u_max_free, min(u_max_free, trim.delta_f if free == 0 else trim.delta_c))
-    if locked == "cavitator":
-        # the fin cannot change the vertical speed inside the cavity (module docstring): a design on each wall,
-        # the trim's own on its side, and the law rides the wall whose planing force pushes the way depth needs
-        band = p.planing_threshold
-        walls = []
-        for side in (1.0, -1.0):
-            if trim is not None and trim.on_wall and theta * side > 0.0:
-                th, wv, uf = theta, w, u_trim
-            else:
-                th = side * (band + WALL_MARGIN)
-                wv = p.V * math.tan(th)
-                uf = max(-u_max_free, min(u_max_free, level_fin(th, angle, p, planing)))
-            a4, b4 = linearised(free, angle, th, wv, uf, p, planing)
-            walls.append(Reconfiguration(locked, angle, free, "depth", th, wv, uf, _depth_gain(a4, b4, cfg),
-                                         feasible, reason))
-        return Reconfiguration(locked, angle, free, "walls", theta, w, u_trim, (), feasible, reason, tuple(walls))
-    a4, b4 = linearised(free, angle, theta, w, u_trim, p, planing)
-    return Reconfiguration(locked, angle, free, "depth", theta, w, u_trim, _depth_gain(a4, b4, cfg), feasible, reason)
-
-
-def wall_side(x: tuple, z_d: float, side: int, cfg: ActiveConfig, V: float, band: float) -> int:
-    """The wall to ride (0 upper, 1 lower: the order of ``Reconfiguration.walls``): the upper wall's planing
-    force pushes down (+z), the lower's up; the law changes walls when the tail has left the current one
-    (|theta| inside the band (R_c - R)/L or beyond it on the other side) and e = z - z_d + ``reconfig.wall_lead``
-    z' is beyond +-``reconfig.wall_band`` on the side the current wall makes worse."""
-    z, theta, w, _ = x
-    on_wall = theta > band if side == 0 else theta < -band
-    if on_wall:
-        return side
-    e = z - z_d + cfg.wall_lead * (w * math.cos(theta) - V * math.sin(theta))
-    if e < -cfg.wall_band:
-        return 0
-    if e > cfg.wall_band:
-        return 1
-    return side
-
-
-def probe_command(trim: float, lock_angle: float, release_threshold: float) -> float:
-    """What the law asks of a locked actuator, so that it shows when it moves again: its two-actuator trim; or,
-    when that lies within twice ``fdi.release_threshold`` of the lock angle (a servo freed there would stop
-    short of the release), the lock angle moved by twice the threshold towards the trim."""
-    if abs(trim - lock_angle) > 2.0 * release_threshold:
-        return trim
-    return lock_angle + math.copysign(2.0 * release_threshold, trim - lock_angle)
-
-
-def reconfigured_command(rc: Reconfiguration, x: tuple, z_d: float, sigma: float, side: int = 0) -> float:
-    """The free actuator's command u = u* - K e (before the limits); on the walls, that of wall ``side``."""
-    z, theta, w, q = x
-    if rc.serves == "walls":
-        rc = rc.walls[side]
-    e = (z - z_d, theta - rc.theta, w - rc.w, q, sigma)
-    return rc.u_trim - sum(k * v for k, v in zip(rc.gain, e))
+from .monitor import Monitor, monitor_update, sequential_update
+from .reconfiguration import Reconfiguration, probe_command, reconfiguration, reconfigured_command, wall_side
 
 
 class ActiveMemory(NamedTuple):
@@ -267,13 +90,18 @@ class ActiveFTC(ConstrainedFTC):
         self._designs: dict[tuple[int, float], Reconfiguration] = {}
         self._free_trim: tuple[float, float] | None = None
 
+    def _design_model(self) -> NominalModel:
+        """The model the reconfigured law is designed on: the nominal one, with ``reconfig.planing_model``'s
+        planing reading when it names one."""
+        return with_planing(self.config.model, self.config.own.planing_model)
+
     def reconfiguration(self, locked: int, angle: float) -> Reconfiguration:
         """The law with actuator ``locked`` (0 fin, 1 cavitator) at ``angle``, designed once."""
         key = (locked, angle)
         if key not in self._designs:
             cfg = self.config
-            self._designs[key] = reconfiguration(ACTUATORS[locked], angle, cfg.model, cfg.limits.u_max[1 - locked],
-                                                 cfg.own)
+            self._designs[key] = reconfiguration(ACTUATORS[locked], angle, self._design_model(),
+                                                 cfg.limits.u_max[1 - locked], cfg.own)
         return self._designs[key]
 
     def sample(self, measured, ref: RefSample, t: float) -> tuple[ControlSample, ActiveMemory]:
@@ -282,14 +110,34 @@ class ActiveFTC(ConstrainedFTC):
         cfg, mem, f = self.config, self.active, self.filter
         x, d = measured_state(measured), disturbance_estimate(measured)
         positions = (measured.delta_f_meas, measured.delta_c_meas)
-        sample = constrained_ftc_control(x, ref, cfg.model, cfg.gains, self.rho_hat, f, cfg.limits, t, d)
         dt = 0.0 if mem.t_prev is None else t - mem.t_prev
-        previous = f.command if f.t_prev is not None else (None, None)
-        monitors = tuple(monitor_update(m, positions[i], previous[i], t, dt, cfg.own, cfg.limits.rate[i])
-                         for i, m in enumerate(mem.monitors))
+        if cfg.own.test == FDI_TESTS["cusum"]:
+            monitors, f, limits = self._sequential(positions, f, t)
+            sample = constrained_ftc_control(x, ref, cfg.model, cfg.gains, self.rho_hat, f, limits, t, d)
+        else:
+            monitors, f, limits, sample = self._threshold(positions, f, x, ref, t, d, dt)
         locked = [i for i, m in enumerate(monitors) if m.locked]
         new = ActiveMemory(monitors, mem.sigma if locked else 0.0, t)
-        limits = ActuatorLimits(cfg.limits.u_max, tuple(min(r, m.rate) for r, m in zip(cfg.limits.rate, monitors)))
+        if not locked:
+            return sample, new
+        if len(locked) == 2 or f.t_prev is None:  # nothing left to steer with: hold the commands
+            return sample._replace(u=f.command, u_law=f.command, chi1=(0.0, 0.0), chi2=(0.0, 0.0)), new
+        return self._reconfigured(sample, x, ref, f, limits, locked[0], monitors, new, dt)
+
+    def _threshold(self, positions: tuple[float, float], f: FilterMemory, x: tuple, ref: RefSample, t: float,
+                   d: tuple[float, float], dt: float):
+        """The threshold test's monitors (:func:`monitor_update`, against the servo model's position when the law
+        has one), the filter memory, the limits with the rates seen, and the constrained law's sample with them."""
+        cfg, mem = self.config, self.active
+        sample = constrained_ftc_control(x, ref, cfg.model, cfg.gains, self.rho_hat, f, cfg.limits, t, d)
+        # what a healthy servo has reached: the command issued before (ideal servos), or the servo model's position
+        if f.t_prev is None:
+            previous = (None, None)
+        else:
+            previous = f.command if f.servo is None else (f.servo[0][0], f.servo[1][0])
+        monitors = tuple(monitor_update(m, positions[i], previous[i], t, dt, cfg.own, cfg.limits.rate[i])
+                         for i, m in enumerate(mem.monitors))
+        limits = self._seen_limits(monitors)
         if limits != cfg.limits:
             # a servo seen slower than believed: the constrained law with the rate seen; at the sample it is seen,
             # the command filter starts again from the position that servo reports, not from the command it had
@@ -301,11 +149,39 @@ class ActiveFTC(ConstrainedFTC):
             if any(seen_now) and f.t_prev is not None:
                 f = f._replace(command=tuple(positions[i] if seen_now[i] else f.command[i] for i in range(2)))
             sample = constrained_ftc_control(x, ref, cfg.model, cfg.gains, self.rho_hat, f, limits, t, d)
-        if not locked:
-            return sample, new
-        if len(locked) == 2 or f.t_prev is None:  # nothing left to steer with: hold the commands
-            return sample._replace(u=f.command, u_law=f.command, chi1=(0.0, 0.0), chi2=(0.0, 0.0)), new
-        return self._reconfigured(sample, x, ref, f, limits, locked[0], monitors, new, dt)
+        return monitors, f, limits, sample
+
+    def _seen_limits(self, monitors: tuple[Monitor, Monitor]) -> ActuatorLimits:
+        """The limits the law believes in, with the rates the monitors have seen."""
+        limits = self.config.limits
+        return replace(limits, rate=tuple(min(r, m.rate) for r, m in zip(limits.rate, monitors)))
+
+    def _sequential(self, positions: tuple[float, float], f: FilterMemory,
+                    t: float) -> tuple[tuple[Monitor, Monitor], FilterMemory, ActuatorLimits]:
+        """The sequential test's monitors (:func:`sequential_update`) on the reported positions against the servo
+        model (the command issued before, with ideal servos), the filter memory with the model started again
+        from the reported position where the test says so (a lock, its release, a slow servo), and the limits with
+        the rates seen.  A servo seen slow: the command starts again from its position too."""
+        cfg, mem = self.config, self.active
+        if f.t_prev is None:
+            expected, lag = (None, None), (0.0, 0.0)
+        elif f.servo is None:
+            expected, lag = f.command, (0.0, 0.0)
+        else:
+            expected = (f.servo[0][0], f.servo[1][0])
+            lag = (abs(f.command[0] - expected[0]), abs(f.command[1] - expected[1]))
+        updates = [sequential_update(m, positions[i], expected[i], t, cfg.own, cfg.limits.rate[i], lag[i])
+                   for i, m in enumerate(mem.monitors)]
+        monitors = (updates[0][0], updates[1][0])
+        if f.t_prev is not None and any(again for _, again in updates):
+            command, servo = list(f.command), None if f.servo is None else list(f.servo)
+            for i, (m, again) in enumerate(updates):
+                if again and servo is not None:
+                    servo[i] = (positions[i], 0.0)
+                if m.rate != mem.monitors[i].rate:
+                    command[i] = positions[i]
+            f = f._replace(command=tuple(command), servo=None if servo is None else tuple(servo))
+        return monitors, f, self._seen_limits(monitors)
 
     def _reconfigured(self, sample: ControlSample, x: tuple, ref: RefSample, f: FilterMemory, limits: ActuatorLimits,
                       i: int, monitors: tuple[Monitor, Monitor], new: ActiveMemory,
@@ -326,7 +202,8 @@ class ActiveFTC(ConstrainedFTC):
         u_law = [0.0, 0.0]
         u_law[1 - i] = reconfigured_command(rc, x, ref.x1d[0], sigma, wall)
         if self._free_trim is None:
-            self._free_trim = free_trim(cfg.model.vehicle, cfg.model.planing_model)
+            model = self._design_model()
+            self._free_trim = free_trim(model.vehicle, model.planing_model)
         u_law[i] = probe_command(self._free_trim[i], monitors[i].angle, cfg.own.release_threshold)
         u = []
         for j in range(2):
@@ -340,8 +217,26 @@ class ActiveFTC(ConstrainedFTC):
         fin, cav = active.monitors
         values = super().outputs(control, t)
         values.update(fin_residual=fin.residual, cavitator_residual=cav.residual, fin_locked=fin.locked,
-                      cavitator_locked=cav.locked)
+                      cavitator_locked=cav.locked, fin_alarm=self._alarm(fin), cavitator_alarm=self._alarm(cav),
+                      fin_slow=fin.slow, cavitator_slow=cav.slow)
         return values
+
+    def _alarm(self, m: Monitor) -> bool:
+        """The monitor's test has fired: the residual above its threshold (threshold), or from the CUSUM's alarm
+        to the end of its isolation window (cusum); a locked actuator stays alarmed."""
+        own = self.config.own
+        if own.test == FDI_TESTS["cusum"]:
+            return m.locked or m.alarm_since is not None
+        return m.locked or m.residual > own.residual_threshold
+
+    def servo_positions(self, sample: tuple[ControlSample, ActiveMemory]) -> tuple[float, float] | None:
+        return super().servo_positions(sample[0])
+
+    def planing_model(self, sample: tuple[ControlSample, ActiveMemory]) -> str | None:
+        """While one actuator is locked, the reconfigured law's design model's planing reading."""
+        if sum(m.locked for m in sample[1].monitors) != 1:
+            return None
+        return self._design_model().planing_model
 
     def advance(self, sample: tuple[ControlSample, ActiveMemory], measured, ref: RefSample, t: float,
                 h: float) -> None:
@@ -355,10 +250,10 @@ class ActiveFTC(ConstrainedFTC):
             if abs(control.u_law[free]) < self.config.limits.u_max[free]:
                 sigma += h * (measured.z - ref.x1d[0])
             self.active = active._replace(sigma=sigma)
-            self.filter = FilterMemory(control.u, t, (0.0, 0.0), (0.0, 0.0))
+            self.filter = FilterMemory(control.u, t, (0.0, 0.0), (0.0, 0.0), control.servo)
         elif locked:
             self.active = active
-            self.filter = FilterMemory(control.u, t, (0.0, 0.0), (0.0, 0.0))
+            self.filter = FilterMemory(control.u, t, (0.0, 0.0), (0.0, 0.0), control.servo)
         else:
             self.active = active
             super().advance(control, measured, ref, t, h)
@@ -373,7 +268,9 @@ class ActiveFTC(ConstrainedFTC):
         a = state["active"]
         opt = optional_float
         monitors = tuple(Monitor(opt(m[0]), opt(m[1]), bool(m[2]), float(m[3]), float(m[4]), opt(m[5]), float(m[6]),
-                                 float(m[7])) for m in a["monitors"])
+                                 float(m[7]), *(float(v) for v in m[8:10]), *(opt(v) for v in m[10:11]),
+                                 *(float(v) for v in m[11:14]), *(int(v) for v in m[14:15]),
+                                 *(float(v) for v in m[15:16])) for m in a["monitors"])
         if len(monitors) != 2:
             raise ValueError(f"expected 2 actuator monitors, got {len(monitors)}")
         self.active = ActiveMemory(monitors, float(a["sigma"]), opt(a["t_prev"]), int(a["wall"]))

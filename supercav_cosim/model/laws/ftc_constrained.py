@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, NamedTuple
 
-from ..actuators import saturation
+from ..actuators import saturation, servo_step
 from ..nominal import NominalModel
 from ..parameters import ADAPTATION_SPECS
 from ..reference import RefSample
@@ -36,6 +36,20 @@ class FilterMemory(NamedTuple):
     t_prev: float | None = None
     chi1: tuple[float, float] = (0.0, 0.0)
     chi2: tuple[float, float] = (0.0, 0.0)
+    #: the servo model at t_prev, ((position, speed) of the fin, of the cavitator); None with ideal servos
+    servo: tuple | None = None
+
+
+def servo_model(memory: FilterMemory, t: float, limits: ActuatorLimits, first: tuple[float, float]) -> tuple:
+    """The servos the law believes in (``limits``) at t: each moved from the model's state at ``memory.t_prev``
+    on the command issued then, by the actuator block's own :func:`~..actuators.servo_step` (so that, with the
+    servo as believed, the model is where the servo is, to the bit); at the first sample at ``first`` (the
+    actuator block's servo starts at its first command), at rest."""
+    if memory.t_prev is None or memory.servo is None:
+        return (first[0], 0.0), (first[1], 0.0)
+    dt = t - memory.t_prev
+    return tuple(servo_step(p, v, u, dt, limits.servo(i), limits.rate[i], limits.u_max[i])
+                 for i, ((p, v), u) in enumerate(zip(memory.servo, memory.command)))
 
 
 def _scale_into(v: tuple[float, float], bounds: tuple[float, float]) -> tuple[float, float]:
@@ -86,8 +100,13 @@ def constrained_ftc_control(x: tuple, ref: RefSample, model: NominalModel, gains
     if memory.t_prev is None:
         # the first sample sets the actuators' position within the magnitude limits (the filter starts at its
         # input, as in Farrell et al.; the actuator block's first sample does the same, model/actuators.py)
-        return s._replace(u=_scale_into(s.u_law, limits.u_max))
-    return s._replace(u=command_filter(s.u_law, memory.command, t - memory.t_prev, limits, gains.filter_bandwidth))
+        u = _scale_into(s.u_law, limits.u_max)
+    else:
+        u = command_filter(s.u_law, memory.command, t - memory.t_prev, limits, gains.filter_bandwidth)
+    if limits.ideal_servos:
+        return s._replace(u=u)
+    # a servo with dynamics: the compensator is told where the servo is, not the command (docs/MODEL.md, "Servo")
+    return s._replace(u=u, servo=servo_model(memory, t, limits, u))
 
 
 def compensator_rate(chi1: tuple[float, float], chi2: tuple[float, float], du: tuple[float, float],
@@ -106,8 +125,10 @@ def compensator_rate(chi1: tuple[float, float], chi2: tuple[float, float], du: t
 def advance_filter_memory(sample: ControlSample, t: float, h: float, model: NominalModel,
                           gains: ControlGains) -> FilterMemory:
     """The constrained law's memory at t + h: the command of ``sample`` (taken at t) and chi integrated over
-    [t, t + h] with u_c - u_law held (one classical RK4 step of the linear compensator)."""
-    du = (sample.u[0] - sample.u_law[0], sample.u[1] - sample.u_law[1])
+    [t, t + h] with u_c - u_law held (one classical RK4 step of the linear compensator); with a servo model, u_c
+    is where the model has the servo at t (the command reaches the vehicle through it)."""
+    achieved = sample.u if sample.servo is None else (sample.servo[0][0], sample.servo[1][0])
+    du = (achieved[0] - sample.u_law[0], achieved[1] - sample.u_law[1])
 
     def f(c1, c2):
         return compensator_rate(c1, c2, du, model, gains)
@@ -123,7 +144,7 @@ def advance_filter_memory(sample: ControlSample, t: float, h: float, model: Nomi
     s = h / 6.0
     chi1, chi2 = (tuple(c[i] + s * (k1[j][i] + 2.0 * (k2[j][i] + k3[j][i]) + k4[j][i]) for i in range(2))
                   for j, c in enumerate((c1, c2)))
-    return FilterMemory(sample.u, t, chi1, chi2)
+    return FilterMemory(sample.u, t, chi1, chi2, sample.servo)
 
 
 class ConstrainedFTC(AdaptiveFTC):
@@ -153,10 +174,14 @@ class ConstrainedFTC(AdaptiveFTC):
                                           cfg.own.adaptation)
         self.filter = advance_filter_memory(sample, t, h, cfg.model, cfg.gains)
 
+    def servo_positions(self, sample: ControlSample) -> tuple[float, float] | None:
+        return None if sample.servo is None else (sample.servo[0][0], sample.servo[1][0])
+
     def state(self) -> dict:
         f = self.filter
+        servo = None if f.servo is None else [list(s) for s in f.servo]
         return {**super().state(), "filter": {"command": list(f.command), "t_prev": f.t_prev, "chi1": list(f.chi1),
-                                              "chi2": list(f.chi2)}}
+                                              "chi2": list(f.chi2), "servo": servo}}
 
     def restore(self, state: Mapping[str, Any]) -> None:
         super().restore(state)
@@ -165,7 +190,12 @@ class ConstrainedFTC(AdaptiveFTC):
         def pair(key: str) -> tuple[float, float]:
             return float(f[key][0]), float(f[key][1])
 
-        self.filter = FilterMemory(pair("command"), optional_float(f["t_prev"]), pair("chi1"), pair("chi2"))
+        servo = f.get("servo")
+        if servo is not None:
+            servo = tuple((float(p), float(v)) for p, v in servo)
+            if len(servo) != 2:
+                raise ValueError(f"expected 2 servo model states, got {len(servo)}")
+        self.filter = FilterMemory(pair("command"), optional_float(f["t_prev"]), pair("chi1"), pair("chi2"), servo)
 
 
 def optional_float(v: Any) -> float | None:

@@ -17,10 +17,11 @@ channel.  The equations are pure functions in the laws' files, each citing its e
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Mapping, NamedTuple
 
-from ..actuators import saturation
+from ..actuators import Servo, saturation
 from ..estimation import EstimatorConfig
 from ..nominal import NominalModel
 from ..parameters import GAIN_SPECS, LAWS, LIMIT_SPECS, default, default_field
@@ -67,6 +68,18 @@ class ActuatorLimits:
 
     u_max: tuple[float, float] = field(default=(default(LIMIT_SPECS, "u_max"),) * 2)
     rate: tuple[float, float] = field(default=(default(LIMIT_SPECS, "rate"),) * 2)
+    #: the servos the laws believe in (model/actuators.py, :func:`~..actuators.servo_step`); inf = ideal
+    natural_frequency: tuple[float, float] = field(default=(default(LIMIT_SPECS, "natural_frequency"),) * 2)
+    damping: tuple[float, float] = field(default=(default(LIMIT_SPECS, "damping"),) * 2)
+
+    @property
+    def ideal_servos(self) -> bool:
+        """Both servos believed ideal: each reaches the command at the sample."""
+        return self.natural_frequency[0] == math.inf and self.natural_frequency[1] == math.inf
+
+    def servo(self, i: int) -> Servo:
+        """The servo of actuator i (0 fin, 1 cavitator) as the laws believe it."""
+        return Servo(self.natural_frequency[i], self.damping[i])
 
     def clip(self, u: tuple[float, float]) -> tuple[float, float]:
         """u clipped to the magnitude limits (the saturation of Eq 18, per actuator)."""
@@ -76,7 +89,9 @@ class ActuatorLimits:
     def from_values(cls, v: Mapping[str, Any]) -> "ActuatorLimits":
         """From checked flat values ``limits.<actuator>.u_max`` / ``limits.<actuator>.rate``."""
         return cls(u_max=(v["limits.fin.u_max"], v["limits.cavitator.u_max"]),
-                   rate=(v["limits.fin.rate"], v["limits.cavitator.rate"]))
+                   rate=(v["limits.fin.rate"], v["limits.cavitator.rate"]),
+                   natural_frequency=(v["limits.fin.natural_frequency"], v["limits.cavitator.natural_frequency"]),
+                   damping=(v["limits.fin.damping"], v["limits.cavitator.damping"]))
 
 
 @dataclass(frozen=True)
@@ -111,6 +126,9 @@ class ControlSample(NamedTuple):
     u_law: tuple[float, float] = (0.0, 0.0)
     chi1: tuple[float, float] = (0.0, 0.0)
     chi2: tuple[float, float] = (0.0, 0.0)
+    # the constrained laws' servo model at the sample, ((position, speed) of the fin, of the cavitator): where the
+    # servos believed in are now; None with ideal servos (they are at the command issued before)
+    servo: tuple | None = None
 
     @property
     def v2(self) -> tuple[float, float]:
@@ -175,6 +193,15 @@ class ControlLaw:
 
     def advance(self, sample: Any, measured, ref: RefSample, t: float, h: float) -> None:
         """The law's memory from t to t + h (none by default)."""
+
+    def planing_model(self, sample: Any) -> str | None:
+        """The planing reading the law flies on at the sample when it is not the nominal model's (None)."""
+        return None
+
+    def servo_positions(self, sample: Any) -> tuple[float, float] | None:
+        """Where the law's servo model has the servos at the sample (None: the law has no servo model; the
+        estimator then takes the reported positions moved towards the command)."""
+        return None
 
     def state(self) -> dict:
         return {}
