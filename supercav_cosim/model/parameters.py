@@ -39,7 +39,7 @@ ESTIMATOR_PLANING = {**RECONFIG_PLANING, "law": 4}
 FDI_TESTS = {"threshold": 0, "cusum": 1}
 #: the CUSUM's default false-alarm figure: a mean of 1e9 samples between false alarms per actuator (1e6 s at 1 ms),
 #: for white Gaussian residuals of std fdi.residual_std; fdi.cusum_threshold's default follows from it
-#: (model/laws/ftc_active.py, :func:`cusum_threshold`)
+#: (model/laws/monitor.py, :func:`cusum_threshold`)
 CUSUM_FALSE_ALARM_SAMPLES = 1e9
 #: Sources of the controller's reference (docs/MODEL.md, "References").
 REFERENCE_KINDS = {"external": 0, "setpoint": 1, "step": 2, "ramp": 3, "sine": 4}
@@ -163,9 +163,10 @@ ACTIVE_SPECS: list[ParameterSpec] = [
                   "actuator with nu = 1 (Siegmund's approximation, docs/MODEL.md)", "1", min=0.0,
                   min_exclusive=True),
     ParameterSpec("fdi.still_band", float, 6.1086523819801535e-3, "ftc_active, cusum: after an alarm, an actuator "
-                  "whose reported position stays within +-this of its value at the alarm through fdi.persistence "
-                  "is locked; one that moves more than twice this, slower than the rate believed, is slow (default "
-                  "0.35 deg)", "rad", min=0.0, min_exclusive=True),
+                  "whose reported position stays within +-this of its value at the alarm through fdi.persistence, "
+                  "the servo model ending farther than this from it, is locked; one that moves more than twice "
+                  "this, slower than the rate believed and less far than the model, is slow (default 0.35 deg)",
+                  "rad", min=0.0, min_exclusive=True),
     ParameterSpec("reconfig.planing_model", int, RECONFIG_PLANING["nominal"], "ftc_active, one actuator locked: "
                   "planing force reading of the model the reconfigured law is designed on: 0 = paper, 1 = restoring, "
                   "2 = off, 3 = the nominal model's (nominal.planing_model)", min=0, max=3, choices=RECONFIG_PLANING),
