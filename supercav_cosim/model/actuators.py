@@ -214,7 +214,7 @@ def actuator_output(u: float, t: float, f: ActuatorFaults, state: ActuatorState,
                     stream: int = POSITION_STREAMS[0]) -> tuple[ActuatorSample, ActuatorState]:
     """tau = g(t) position + d(t) for the command u sampled at t (Eq 18), and the new actuator state; ``stream``
     is the position sensor's noise stream (:data:`POSITION_STREAMS`)."""
-    pos = saturation(u, f.u_max)
+    pos = target = saturation(u, f.u_max)
     prev, t_prev, stuck_value = state.position, state.t_prev, state.stuck_value
     speed = 0.0
     limited = f.rate < math.inf and f.rate_window.active(t)  # active() includes enabled
@@ -242,4 +242,4 @@ def actuator_output(u: float, t: float, f: ActuatorFaults, state: ActuatorState,
         return ActuatorSample(g * pos + d, g, d, pos), ActuatorState(pos, t, stuck_value)
     reported = pos if f.sensor.exact else reported_position(pos, f.sensor, stream, state.samples, state.reported)
     return (ActuatorSample(g * pos + d, g, d, reported),
-            ActuatorState(pos, t, stuck_value, speed, saturation(u, f.u_max), state.samples + 1, reported))
+            ActuatorState(pos, t, stuck_value, speed, target, state.samples + 1, reported))

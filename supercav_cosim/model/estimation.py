@@ -64,7 +64,7 @@ class EstimatorConfig:
     disturbance_noise: tuple[float, float] = (default(ESTIMATOR_SPECS, "disturbance_w"),
                                               default(ESTIMATOR_SPECS, "disturbance_q"))
     feedforward: bool = default(ESTIMATOR_SPECS, "feedforward")
-    planing_model: int = default(ESTIMATOR_SPECS, "planing_model")  # a code of parameters.RECONFIG_PLANING
+    planing_model: int = default(ESTIMATOR_SPECS, "planing_model")  # a code of parameters.ESTIMATOR_PLANING
 
     @classmethod
     def from_values(cls, v: Mapping[str, Any]) -> "EstimatorConfig":

@@ -62,7 +62,8 @@ def _error(name: str, sets: list[str], law: str) -> str:
 def servo_rows() -> list[str]:
     """The servo, told or not: realistic_sensors and limits_step_faults (with realistic_sensors' 15 Hz servos) with
     the ideal servo, with the servo the laws know, with the servo the laws believe ideal."""
-    servo = [f"actuators.{a}.natural_frequency=94.24777960769379" for a in _ACTUATORS]
+    realistic = load_scenario(REALISTIC_SCENARIO).values["faults"]
+    servo = [f"actuators.{a}.natural_frequency={realistic[f'{a}.servo.natural_frequency']!r}" for a in _ACTUATORS]
     cases = (("realistic_sensors, ideal servos, exact positions", REALISTIC_SCENARIO, IDEAL_SERVO + EXACT_POSITIONS),
              ("realistic_sensors (15 Hz servos, the laws know them)", REALISTIC_SCENARIO, []),
              ("realistic_sensors, the laws believe ideal servos", REALISTIC_SCENARIO, BELIEVED_IDEAL),

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
-from dataclasses import replace
 from operator import itemgetter
 from typing import Any, Mapping
 
@@ -240,10 +239,10 @@ class ControllerBlock(Block):
         if cfg.estimator.planing_model != ESTIMATOR_PLANING["law"]:
             return self._estimator_model
         name = self.law.planing_model(sample)
-        if name is None or name == cfg.model.planing_model:
+        if name is None:
             return self._estimator_model
         if name not in self._law_models:  # built once: the model's matrices are cached on it
-            self._law_models[name] = replace(cfg.model, planing_model=name)
+            self._law_models[name] = with_planing(cfg.model, ESTIMATOR_PLANING[name])
         return self._law_models[name]
 
     def state(self) -> dict:

@@ -49,7 +49,7 @@ from typing import Any, Mapping, NamedTuple
 
 from ..actuators import saturation
 from ..level_flight import free_trim
-from ..nominal import NominalModel, with_planing
+from ..nominal import with_planing
 from ..parameters import ACTIVE_SPECS, ACTUATORS, ADAPTATION_SPECS, FDI_TESTS
 from ..reference import RefSample
 from .active_config import ActiveConfig
@@ -57,6 +57,14 @@ from .ftc_constrained import ConstrainedFTC, FilterMemory, constrained_ftc_contr
 from .law import ActuatorLimits, ControlSample, disturbance_estimate, measured_state
 from .monitor import Monitor, monitor_update, sequential_update
 from .reconfiguration import Reconfiguration, probe_command, reconfiguration, reconfigured_command, wall_side
+
+
+def expected_positions(f: FilterMemory) -> tuple:
+    """Where healthy servos report they are at this sample: the commands issued at the previous one (ideal
+    servos), or where the law's servo model had them then; (None, None) at the first sample."""
+    if f.t_prev is None:
+        return None, None
+    return f.command if f.servo is None else (f.servo[0][0], f.servo[1][0])
 
 
 class ActiveMemory(NamedTuple):
@@ -89,18 +97,16 @@ class ActiveFTC(ConstrainedFTC):
         self.active = ActiveMemory()
         self._designs: dict[tuple[int, float], Reconfiguration] = {}
         self._free_trim: tuple[float, float] | None = None
+        # the model the reconfigured law is designed on: the nominal one, with reconfig.planing_model's reading
+        self._design_model = with_planing(self.config.model, self.config.own.planing_model)
 
-    def _design_model(self) -> NominalModel:
-        """The model the reconfigured law is designed on: the nominal one, with ``reconfig.planing_model``'s
-        planing reading when it names one."""
-        return with_planing(self.config.model, self.config.own.planing_model)
 
     def reconfiguration(self, locked: int, angle: float) -> Reconfiguration:
         """The law with actuator ``locked`` (0 fin, 1 cavitator) at ``angle``, designed once."""
         key = (locked, angle)
         if key not in self._designs:
             cfg = self.config
-            self._designs[key] = reconfiguration(ACTUATORS[locked], angle, self._design_model(),
+            self._designs[key] = reconfiguration(ACTUATORS[locked], angle, self._design_model,
                                                  cfg.limits.u_max[1 - locked], cfg.own)
         return self._designs[key]
 
@@ -130,11 +136,7 @@ class ActiveFTC(ConstrainedFTC):
         has one), the filter memory, the limits with the rates seen, and the constrained law's sample with them."""
         cfg, mem = self.config, self.active
         sample = constrained_ftc_control(x, ref, cfg.model, cfg.gains, self.rho_hat, f, cfg.limits, t, d)
-        # what a healthy servo has reached: the command issued before (ideal servos), or the servo model's position
-        if f.t_prev is None:
-            previous = (None, None)
-        else:
-            previous = f.command if f.servo is None else (f.servo[0][0], f.servo[1][0])
+        previous = expected_positions(f)
         monitors = tuple(monitor_update(m, positions[i], previous[i], t, dt, cfg.own, cfg.limits.rate[i])
                          for i, m in enumerate(mem.monitors))
         limits = self._seen_limits(monitors)
@@ -163,13 +165,9 @@ class ActiveFTC(ConstrainedFTC):
         from the reported position where the test says so (a lock, its release, a slow servo), and the limits with
         the rates seen.  A servo seen slow: the command starts again from its position too."""
         cfg, mem = self.config, self.active
-        if f.t_prev is None:
-            expected, lag = (None, None), (0.0, 0.0)
-        elif f.servo is None:
-            expected, lag = f.command, (0.0, 0.0)
-        else:
-            expected = (f.servo[0][0], f.servo[1][0])
-            lag = (abs(f.command[0] - expected[0]), abs(f.command[1] - expected[1]))
+        expected = expected_positions(f)
+        ideal = f.servo is None or f.t_prev is None
+        lag = (0.0, 0.0) if ideal else tuple(abs(u - p) for u, p in zip(f.command, expected))
         updates = [sequential_update(m, positions[i], expected[i], t, cfg.own, cfg.limits.rate[i], lag[i])
                    for i, m in enumerate(mem.monitors)]
         monitors = (updates[0][0], updates[1][0])
@@ -202,7 +200,7 @@ class ActiveFTC(ConstrainedFTC):
         u_law = [0.0, 0.0]
         u_law[1 - i] = reconfigured_command(rc, x, ref.x1d[0], sigma, wall)
         if self._free_trim is None:
-            model = self._design_model()
+            model = self._design_model
             self._free_trim = free_trim(model.vehicle, model.planing_model)
         u_law[i] = probe_command(self._free_trim[i], monitors[i].angle, cfg.own.release_threshold)
         u = []
@@ -236,7 +234,7 @@ class ActiveFTC(ConstrainedFTC):
         """While one actuator is locked, the reconfigured law's design model's planing reading."""
         if sum(m.locked for m in sample[1].monitors) != 1:
             return None
-        return self._design_model().planing_model
+        return self._design_model.planing_model
 
     def advance(self, sample: tuple[ControlSample, ActiveMemory], measured, ref: RefSample, t: float,
                 h: float) -> None:
