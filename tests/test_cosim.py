@@ -125,3 +125,28 @@ def test_run_cli_coupling_option_and_progress(tmp_path, fmu_dir):
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     assert "jacobi co-simulation" in r.stderr and "results in" in r.stdout
+
+
+def _extract_in_child(fmu, queue):
+    from supercav_cosim.cosim.fmi2_instance import extracted
+    queue.put(extracted(Path(fmu)))
+
+
+def test_processes_forked_after_an_extraction_extract_into_folders_of_their_own(fmus):
+    """A campaign's pool forks its workers from a process that may have run a co-simulation already: each child
+    extracts the FMUs it meets into a folder of its own, not into the parent's under the parent's count (two
+    workers unzipping the same folder overwrote a shared library another had loaded: SIGBUS)."""
+    import multiprocessing
+
+    from supercav_cosim.cosim.fmi2_instance import extracted
+    extracted(Path(fmus["SupercavitatingVehicle"]))   # the parent has extracted before it forks
+    fork = multiprocessing.get_context("fork")
+    folders = []
+    for _ in range(2):
+        queue = fork.Queue()
+        child = fork.Process(target=_extract_in_child, args=(fmus["SensorFaultInjector"], queue))
+        child.start()
+        folders.append(queue.get(timeout=60))
+        child.join()
+    assert folders[0] != folders[1]
+    assert extracted(Path(fmus["SensorFaultInjector"])) not in folders

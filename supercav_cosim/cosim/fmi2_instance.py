@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import atexit
 import ctypes
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -21,17 +22,26 @@ from .system import Component, CosimError
 #: per run: a campaign's worker runs thousands of cases, and an instance freed in a folder is reused by the
 #: FMU's shim for the next one instantiated from the same folder (fmi/native/shim_instances.c)
 _EXTRACTED: dict[tuple, str] = {}
-_EXTRACT_ROOT: list[Path] = []
+#: process id -> the folder it extracts into: a process forked from one that extracted (a campaign's pool worker)
+#: inherits its memory, and must not unzip into the parent's folder under the parent's count, where a sibling
+#: unzips too (it overwrote a shared library another worker had loaded: SIGBUS)
+_EXTRACT_ROOTS: dict[int, Path] = {}
+
+
+def _remove_root(pid: int) -> None:
+    if os.getpid() == pid:   # not a forked child's inherited handler
+        shutil.rmtree(_EXTRACT_ROOTS[pid], ignore_errors=True)
 
 
 def extracted(fmu: Path) -> str:
     st = fmu.stat()
     key = (str(fmu.resolve()), st.st_size, st.st_mtime_ns)
     if key not in _EXTRACTED or not Path(_EXTRACTED[key], "modelDescription.xml").is_file():
-        if not _EXTRACT_ROOT:
-            _EXTRACT_ROOT.append(Path(tempfile.mkdtemp(prefix="supercav_fmus_")))
-            atexit.register(shutil.rmtree, _EXTRACT_ROOT[0], True)
-        _EXTRACTED[key] = extract(str(fmu), str(_EXTRACT_ROOT[0] / f"{len(_EXTRACTED)}_{fmu.stem}"))
+        pid = os.getpid()
+        if pid not in _EXTRACT_ROOTS:
+            _EXTRACT_ROOTS[pid] = Path(tempfile.mkdtemp(prefix="supercav_fmus_"))
+            atexit.register(_remove_root, pid)
+        _EXTRACTED[key] = extract(str(fmu), str(_EXTRACT_ROOTS[pid] / f"{len(_EXTRACTED)}_{fmu.stem}"))
     return _EXTRACTED[key]
 
 
