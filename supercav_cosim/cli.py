@@ -1,6 +1,6 @@
 """The ``supercav-cosim`` console script: one subcommand per command module.
 
-    supercav-cosim build|run|campaign|report|tuning|beyond|trim [options]
+    supercav-cosim build|run|campaign|report|tuning|beyond|trim|score [options]
 
 ``supercav-cosim run ...`` is ``python -m supercav_cosim.run ...`` (same options, same exit status); the
 modules stay the entry points that scripts name.
@@ -19,6 +19,7 @@ COMMANDS = {
     "tuning": "tune ftc_constrained's gains; --robustness",
     "beyond": "docs/BEYOND.md: the laws under actuator limits",
     "trim": "level-flight trims with one actuator locked: the feasibility map",
+    "score": "score a controller FMU on the fault-tolerance benchmark (docs/BENCHMARK.md)",
 }
 
 

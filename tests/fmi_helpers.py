@@ -13,10 +13,12 @@ from fmpy.fmi3 import FMU3Slave
 
 from supercav_cosim.cosim.status import FMI2_ERROR
 from supercav_cosim.loop.description import LOOP
+from supercav_cosim.loop.foreign import REFERENCE
 
-#: the loop's FMUs, model identifier -> block, in stepping order (supercav_cosim/loop/description.py): every
-#: per-FMU test runs over these, so a block added to the loop is tested without editing a list
-BLOCKS = {c.model: c.block for c in LOOP.components}
+#: the loop's FMUs, model identifier -> block, in stepping order (supercav_cosim/loop/description.py), and the
+#: reference block a foreign controller's loop has first (loop/foreign.py): every per-FMU test runs over these, so a
+#: block added to the loop is tested without editing a list
+BLOCKS = {c.model: c.block for c in LOOP.components} | {REFERENCE.model: REFERENCE.block}
 MODELS = list(BLOCKS)
 #: the FMI versions the FMUs are built for (conftest.py ``fmus_of``), which a test of FMU behaviour runs over
 FMI_VERSIONS = (2, 3)

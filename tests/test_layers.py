@@ -160,7 +160,7 @@ def test_no_function_in_the_package_runs_past_60_lines():
 #: the application's rooms, each depending only on those before it (and on model/, fmi/, cosim/)
 ROOMS = ("loop", "analysis", "runs", "campaigns", "reports")
 #: the command modules at the package root (each is ``python -m supercav_cosim.<command>``), and the rest of it
-COMMANDS = ("build", "run", "campaign", "report", "tuning", "beyond", "trim")
+COMMANDS = ("build", "run", "campaign", "report", "tuning", "beyond", "trim", "score")
 ROOT_MODULES = {"supercav_cosim", "supercav_cosim.cli", *(f"supercav_cosim.{c}" for c in COMMANDS)}
 
 

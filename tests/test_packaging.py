@@ -15,9 +15,10 @@ from paths import ROOT
 
 from supercav_cosim.loop.catalog import shipped
 from supercav_cosim.loop.description import LOOP
+from supercav_cosim.loop.foreign import REFERENCE
 from supercav_cosim.reports.figures import wrapped_title
 
-MODELS = LOOP.models
+MODELS = [*LOOP.models, REFERENCE.model]   # the loop's FMUs and the reference block (a foreign controller's loop)
 
 
 def _tracked() -> list[str]:

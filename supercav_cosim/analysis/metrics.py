@@ -19,9 +19,20 @@ from .feasibility import lock_is_feasible
 
 def tracking_errors(traj: Trajectory, scenario: Scenario, law: str) -> dict[str, np.ndarray]:
     """x - x_d for z, theta, w, q at every row, the reference evaluated at the row's own time."""
-    cfg = scenario.controller(law)
+    cfg = scenario.controller(_ours(scenario, law))
     refs = np.array([r.x1d + r.x2d for r in map(cfg.reference_at, traj.time)])  # (z_d, theta_d, w_d, q_d) per row
     return {s: traj[f"plant.{s}"] - refs[:, i] for i, s in enumerate(SIGNALS)}
+
+
+def _ours(scenario: Scenario, law: str) -> str:
+    """``law``, or for a foreign controller's run the scenario's first law: whose configuration holds the
+    scenario's reference (the same for every law) and its monitor's settings (a foreign controller has none)."""
+    return law if law in scenario.laws else scenario.laws[0]
+
+
+def _column(traj: Trajectory, name: str) -> np.ndarray:
+    """Column ``name``, or zeros when the run has none (a foreign controller reports no monitor)."""
+    return traj[name] if name in traj.columns else np.zeros(len(traj.time))
 
 
 def window_max(t: np.ndarray, e: np.ndarray, t0: float, t1: float) -> float | None:
@@ -150,7 +161,7 @@ def _locks(traj: Trajectory, scenario: Scenario, law: str) -> dict:
     with the free one within u_max."""
     t = traj.time
     faults = scenario.config("faults")
-    parameters = scenario.controller_parameters(law)
+    parameters = scenario.controller_parameters(_ours(scenario, law))
     # ftc_active's detection: the threshold test's residual above its threshold, or the sequential test's alarm
     # (the other laws report no residual and no alarm, so none is detected)
     sequential = parameters["fdi.test"] == FDI_TESTS["cusum"]
@@ -159,9 +170,9 @@ def _locks(traj: Trajectory, scenario: Scenario, law: str) -> dict:
     # where the residual was ever nonzero, else they are vacuous (residual_nonzero says which)
     out: dict[str, Any] = {"false_isolations": 0, "false_alarms": 0, "residual_nonzero": False}
     for actuator, f, letter in (("fin", faults.fin, "f"), ("cavitator", faults.cavitator, "c")):
-        locked = traj[f"controller.{actuator}_locked"] > 0.5
-        alarm = traj[f"controller.{actuator}_alarm"] > 0.5
-        residual = traj[f"controller.{actuator}_residual"]
+        locked = _column(traj, f"controller.{actuator}_locked") > 0.5
+        alarm = _column(traj, f"controller.{actuator}_alarm") > 0.5
+        residual = _column(traj, f"controller.{actuator}_residual")
         w = f.stuck_window
         in_window = (t >= w.onset - 1e-9) & (t < w.end - 1e-9) if w.enabled else np.zeros(len(t), bool)
         rises = np.nonzero(locked[1:] & ~locked[:-1])[0] + 1
@@ -174,7 +185,7 @@ def _locks(traj: Trajectory, scenario: Scenario, law: str) -> dict:
         out["false_alarms"] += int(np.sum(~servo_fault[alarm_rises])) + int(alarm[0] and not servo_fault[0])
         out["residual_nonzero"] = out["residual_nonzero"] or bool(np.any(residual != 0.0))
         if slowing is not None and slowing < scenario.stop:
-            slow = traj[f"controller.{actuator}_slow"] > 0.5
+            slow = _column(traj, f"controller.{actuator}_slow") > 0.5
             out[f"slow_{actuator}"] = {"onset": slowing, "rate": f.rate,
                                        "isolation_time": _time_after(t, slow, slowing)}
         if not w.enabled or w.onset >= scenario.stop:

@@ -12,8 +12,9 @@ from .schema import Campaign, toml_literal
 
 
 def overrides(campaign: Campaign, values: Mapping[str, Any]) -> list[str]:
-    """The ``run --set`` assignments of a case."""
-    sets = [f"{k}={toml_literal(v)}" for k, v in values.items()]
+    """The ``run --set`` assignments of a case: the campaign's submission (a controller FMU in the loop), then the
+    case's values."""
+    sets = [*campaign.submission, *(f"{k}={toml_literal(v)}" for k, v in values.items())]
     if campaign.windows():
         sets.append(f"metrics.windows={json.dumps(campaign.windows())}")
     return sets

@@ -6,7 +6,7 @@ import hashlib
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -14,12 +14,14 @@ from ..loop import catalog
 from ..loop.scenario import SIGNALS, load_scenario
 from ..loop.toml_tables import ScenarioError, law_list, read_header, read_toml
 
-TOP_KEYS = {"description", "scenario", "laws", "grid", "sweep", "random", "success"}
+TOP_KEYS = {"description", "scenario", "laws", "time_limit", "grid", "sweep", "random", "success"}
 DISTRIBUTIONS = {"uniform": 2, "normal": 2, "integers": 2, "choice": None}
 #: metrics a success bound may name, as "<metric>.<signal>"
 BOUNDED_METRICS = ("max_abs_error", "final_error", "iae", "recovery_time")
 #: the file in a results folder that names the campaign run there
 CAMPAIGN_RECORD = "campaign.json"
+#: seconds a case may run (``time_limit``) before its process is killed and the case recorded "timed out"
+DEFAULT_TIME_LIMIT = 600.0
 
 
 class CampaignError(ScenarioError):
@@ -72,6 +74,17 @@ class Campaign:
     sweep_with: Mapping[str, Any] = field(default_factory=dict)
     #: more products (``[[grid.also]]``), whose cases follow the grid's
     also: tuple[Mapping[str, list], ...] = ()
+    #: seconds a case may run before its process is killed (``time_limit``; the case is "timed out")
+    time_limit: float = DEFAULT_TIME_LIMIT
+    #: ``--set`` overrides every case takes first (a controller FMU put in the loop: :func:`with_submission`)
+    submission: tuple[str, ...] = ()
+    #: the runs of each case when they are not the laws: a foreign controller's one run, by its model name
+    foreign_run: str | None = None
+
+    @property
+    def runs(self) -> tuple[str, ...]:
+        """What each case runs (its rows of cases.csv): the laws, or the foreign controller's one run."""
+        return (self.foreign_run,) if self.foreign_run else self.laws
 
     @property
     def varied(self) -> list[str]:
@@ -128,6 +141,7 @@ def load_campaign(path: str | Path) -> Campaign:
     except ScenarioError as e:
         raise CampaignError(source, "scenario", raw["scenario"], f"the base scenario: {e}") from None
     laws = law_list(source, "laws", raw.get("laws", list(base.laws)), CampaignError)
+    time_limit = checked_time_limit(source, "time_limit", raw.get("time_limit", DEFAULT_TIME_LIMIT))
 
     def check(key: str, value: Any, where: str) -> None:
         try:
@@ -143,7 +157,24 @@ def load_campaign(path: str | Path) -> Campaign:
                     scenario_source=scenario_source, laws=tuple(laws), grid=grid,
                     samples=samples, seed=seed, distributions=distributions, success=tuple(success),
                     digest=hashlib.sha256(text.encode()).hexdigest()[:16], sweep=sweep, sweep_with=sweep_with,
-                    also=tuple(also))
+                    also=tuple(also), time_limit=time_limit,
+                    foreign_run=base.foreign.model_name if base.foreign else None)
+
+
+def with_submission(campaign: Campaign, sets: tuple[str, ...], run: str, time_limit: float | None = None) -> Campaign:
+    """``campaign`` with the overrides ``sets`` in every case (a controller FMU in the loop in place of ours, whose
+    one run is named ``run``), and another digest: its results are not those of the campaign as shipped."""
+    digest = hashlib.sha256("\n".join([campaign.digest, *sets]).encode()).hexdigest()[:16]
+    return replace(campaign, submission=tuple(sets), foreign_run=run, digest=digest,
+                   time_limit=campaign.time_limit if time_limit is None else time_limit)
+
+
+def checked_time_limit(source: str, key: str, value: Any) -> float:
+    """A time limit in seconds (the file's ``time_limit``, the command's ``--time-limit``): a positive finite
+    number, else CampaignError naming ``source``, ``key`` and the value."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise CampaignError(source, key, value, "expected a positive finite number of seconds")
+    return float(value)
 
 
 def _products(source: str, grid: Any, check) -> tuple[dict, list]:

@@ -1,5 +1,10 @@
 """A campaign's table ``cases.csv``: a row per case and law, the case's values and its law's metrics flattened
-into columns (``max_abs_error[12,20].z``, ``lock.fin.isolation_time``, ...), and whether it succeeded."""
+into columns (``max_abs_error[12,20].z``, ``lock.fin.isolation_time``, ...), and whether it succeeded.
+
+A case that did not finish has rows with the outcome of its record (``error``, ``crashed``, ``timed out``:
+:mod:`.isolation`) and its reason in a column ``reason`` after ``success``; a case with neither metrics.json nor
+a record (a run interrupted before it) is ``error``, ``not run``.  The column is there only when a row has a
+reason, so a table whose cases all finished (ok or diverged) has the columns it always had."""
 from __future__ import annotations
 
 import csv
@@ -10,7 +15,11 @@ from typing import Any, Mapping
 
 from ..loop.scenario import SIGNALS
 from .cases import case_id
+from .isolation import read_failure
 from .schema import Campaign
+
+#: the reason of a case with neither metrics.json nor a failure record
+NOT_RUN = "not run"
 
 
 def _flatten(law_metrics: Mapping[str, Any]) -> dict[str, Any]:
@@ -62,10 +71,11 @@ def case_rows(campaign: Campaign, out: Path, values: Mapping[str, Any]) -> list[
     base = {"case": cid, **{k: values.get(k) for k in campaign.varied}}  # a sweep case sets one key
     metrics_file = out / "cases" / cid / "metrics.json"
     if not metrics_file.is_file():
-        return [{**base, "law": law, "outcome": "error", "success": False} for law in campaign.laws]
+        outcome, reason = read_failure(out / "cases", cid) or ("error", NOT_RUN)
+        return [{**base, "law": law, "outcome": outcome, "success": False, "reason": reason} for law in campaign.runs]
     m = json.loads(metrics_file.read_text(encoding="utf-8"))
     rows = []
-    for law in campaign.laws:
+    for law in campaign.runs:
         lm = m["laws"][law]
         flat = _flatten(lm)
         ok = lm["outcome"] == "ok" and all(b.holds(flat.get(b.column)) for b in campaign.success)
@@ -76,7 +86,8 @@ def case_rows(campaign: Campaign, out: Path, values: Mapping[str, Any]) -> list[
 def write_table(campaign: Campaign, out: Path, all_cases: list[dict[str, Any]]) -> Path:
     """DIR/cases.csv from the case folders, written atomically."""
     rows = [r for values in all_cases for r in case_rows(campaign, out, values)]
-    fields = ["case", "law", *campaign.varied, "outcome", "success"]
+    fields = ["case", "law", *campaign.varied, "outcome", "success"] + (["reason"] if any("reason" in r for r in rows)
+                                                                          else [])
     for r in rows:
         fields += [k for k in r if k not in fields]
     partial = out / ".cases.csv.tmp"

@@ -30,6 +30,8 @@ One section per component of the loop (:data:`~.description.LOOP`), plus the run
     [metrics]      windows = [[t0, t1], ...], tolerance = {z = .., theta = .., w = .., q = ..}
     [fmus]         one key per component (plant, sensors, controller, faults): an FMU to use instead of
                    the built one
+    [fmus.map.controller]  with it, the controller FMU is foreign (:mod:`.foreign`): our signal = its variable;
+                   [controller] then sets its parameters by its own names, and the laws do not apply
 
 The keys below a component's section (for ``[controller]`` with ``nominal.`` and ``reference.`` prefixes)
 are, joined with dots, exactly the FMU parameter names, so a scenario section is the parameter set of one
@@ -50,7 +52,9 @@ from ..model.laws.law import ControllerConfig
 from ..model.parameters import ACTUATORS, LAWS, REFERENCE_KINDS, SENSOR_SIGNALS
 from ..model.specs import ParameterError
 from . import catalog
-from .description import LOOP
+from .description import LOOP, LoopDescription
+from .foreign import REFERENCE, ForeignController, foreign_from_raw
+from .metrics_table import DEFAULT_TOLERANCE, SIGNALS, MetricsConfig, metrics_config  # noqa: F401 - SIGNALS, DEFAULT_TOLERANCE re-exported
 from .toml_tables import (
     ScenarioError,
     checked_table,
@@ -78,20 +82,6 @@ ACTUATOR_LIMITS_SECTION = "actuators"
 ACTUATOR_LIMIT_KEYS = {"u_max": "u_max", "rate": "rate_limit.rate", "natural_frequency": "servo.natural_frequency",
                        "damping": "servo.damping"}
 
-SIGNALS = ("z", "theta", "w", "q")
-#: Default recovery tolerances: the paper's 5e-4 m for z (Fig 9); for the others, about what Figs 11-16
-#: show as "converged" (0.01 deg, 1 mm/s, 0.01 deg/s).
-DEFAULT_TOLERANCE = {"z": 5e-4, "theta": 1.745e-4, "w": 1e-3, "q": 1.745e-4}
-
-
-@dataclass(frozen=True)
-class MetricsConfig:
-    """Which windows and tolerances metrics.json uses."""
-
-    windows: tuple[tuple[float, float], ...] = ()
-    tolerance: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_TOLERANCE))
-
-
 @dataclass(frozen=True)
 class Scenario:
     """A validated scenario.  ``values`` holds, per component of the loop, its complete FMU parameter set
@@ -115,6 +105,20 @@ class Scenario:
     fmus: Mapping[str, Path]
     #: per law, the controller values of its ``[controller.<law>]`` table (over ``controller_values``)
     law_values: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    #: a controller FMU not ours, in the loop in place of ours (:mod:`.foreign`), and what does not apply to it
+    foreign: ForeignController | None = None
+    foreign_note: str = ""
+
+    @property
+    def runs(self) -> tuple[str, ...]:
+        """What a run of the scenario simulates: each of its laws, or the foreign controller's one run (named by
+        its model name)."""
+        return (self.foreign.model_name,) if self.foreign else self.laws
+
+    @property
+    def loop(self) -> LoopDescription:
+        """The loop the scenario runs: :data:`~.description.LOOP`, or with the foreign controller in it."""
+        return self.foreign.loop() if self.foreign else LOOP
 
     @property
     def controller_values(self) -> Mapping[str, Any]:
@@ -131,7 +135,7 @@ class Scenario:
         """Component ``name``'s complete parameter set (the controller's for control law ``law``, default the
         scenario's first)."""
         if name == CONTROLLER:
-            return self.controller_parameters(law or self.laws[0])
+            return dict(self.foreign.parameters) if self.foreign else self.controller_parameters(law or self.laws[0])
         return dict(self.values[name])
 
     def config(self, name: str, law: str | None = None) -> Any:
@@ -144,7 +148,7 @@ class Scenario:
 
     def component_parameters(self, law: str) -> dict[str, dict[str, Any]]:
         """Parameter values per component instance of the loop, for one law."""
-        return {name: self.parameters(name, law) for name in LOOP.names}
+        return {name: self.parameters(name, law) for name in self.loop.names}
 
     def _fault_configs(self):
         """(scenario section, configuration) of every component that has faults (``fault_onsets``)."""
@@ -343,16 +347,20 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
         source = f"{source} (with --set {' '.join(overrides)})"
         _actuator_limits(raw, source, overriding=True)
     description = read_header(raw, source, _TOP_KEYS, ScenarioError, tables=True)
+    foreign, note = foreign_from_raw(raw, source, path.parent, _is_ours)
     start, stop, step, laws, coupling = _simulation(source, raw.get("simulation", {}))
     values = {c.name: checked_table(source, c.section, c.block.table(), flatten(raw.get(c.section, {})))
               for c in LOOP.components if c.name != CONTROLLER}
     values[CONTROLLER], law_values = _controller(source, raw, values[ACTUATOR_BLOCK], values[SENSOR_BLOCK])
-    metrics = _metrics(source, raw.get("metrics", {}))
+    # the reference block's parameters (a foreign controller's loop): the controller's reference and nominal V
+    values[REFERENCE.name] = {**{k: v for k, v in values[CONTROLLER].items() if k.startswith("reference.")},
+                              "V": values[CONTROLLER]["nominal.V"]}
+    metrics = metrics_config(source, raw.get("metrics", {}))
     fmus = _fmus(source, raw.get("fmus", {}), path.parent)
 
     scenario = Scenario(path=path, source=label, name=path.stem, description=description, start=start, stop=stop,
                         step=step, laws=tuple(laws), coupling=coupling, values=values, metrics=metrics, fmus=fmus,
-                        law_values=law_values)
+                        law_values=law_values, foreign=foreign, foreign_note=note)
     # Cross-field checks of the blocks (cavity geometry, fault windows), naming the key that caused them.
     checks = [(f"{c.section}.", lambda name=c.name: scenario.config(name)) for c in LOOP.components
               if c.name != CONTROLLER]
@@ -365,28 +373,9 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
     return scenario
 
 
-def _metrics(source: str, table: Mapping[str, Any]) -> MetricsConfig:
-    windows = []
-    tol = dict(DEFAULT_TOLERANCE)
-    for k, v in table.items():
-        if k == "windows":
-            if not isinstance(v, list):
-                raise ScenarioError(source, "metrics.windows", v, "expected a list of [t0, t1] pairs")
-            for w in v:
-                if not (isinstance(w, list) and len(w) == 2):
-                    raise ScenarioError(source, "metrics.windows", w, "expected a [t0, t1] pair")
-                t0 = number(source, "metrics.windows", w[0])
-                t1 = number(source, "metrics.windows", w[1])
-                if t1 <= t0:
-                    raise ScenarioError(source, "metrics.windows", w, "need t0 < t1")
-                windows.append((t0, t1))
-        elif k == "tolerance":
-            if not isinstance(v, dict):
-                raise ScenarioError(source, "metrics.tolerance", v, "expected a table")
-            for s, x in v.items():
-                if s not in SIGNALS:
-                    raise ScenarioError(source, f"metrics.tolerance.{s}", x, f"unknown signal (expected {SIGNALS})")
-                tol[s] = number(source, f"metrics.tolerance.{s}", x, positive=True)
-        else:
-            raise ScenarioError(source, f"metrics.{k}", v, "unknown key (expected windows or tolerance)")
-    return MetricsConfig(tuple(windows), tol)
+def _is_ours(key: str) -> bool:
+    """Whether ``key`` of ``[controller]`` is our controller's (a parameter a scenario gives there, or in a law's
+    own table)."""
+    if key == "law" or key.startswith("reference."):  # set by simulation.laws and [reference]
+        return False
+    return key in CONTROLLER_TABLE or key.split(".", 1)[0] in LAWS

@@ -10,13 +10,17 @@ Both return a :class:`~..cosim.trajectory.Trajectory` with the columns :data:`CO
 """
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
+
+import numpy as np
 
 from ..cosim.execution import run_system
 from ..cosim.system import Component, StepFailed, System
 from ..cosim.trajectory import Trajectory
 from .description import LOOP, LoopDescription
 from .fmus import build_fmus, fmu_folder, fmus_are_current
+from .foreign import OUTPUT_SIGNALS
 from .monolithic import Diverged, simulate_monolithic
 from .scenario import Scenario
 
@@ -36,6 +40,17 @@ def loop_system(scenario: Scenario, law: str, fmu_dir: str | Path, loop: LoopDes
     return System(comps, list(loop.connections))
 
 
+def _foreign_columns(traj: Trajectory, scenario: Scenario) -> Trajectory:
+    """A foreign controller's trajectory with the loop's usual command columns (``controller.delta_f_cmd``,
+    ``controller.delta_c_cmd``) beside its own outputs, when its commands have other names."""
+    extra = [(f"controller.{ours}", f"controller.{theirs}") for ours, theirs in scenario.foreign.mapping.items()
+             if ours in OUTPUT_SIGNALS and f"controller.{ours}" not in traj.columns]
+    if not extra:
+        return traj
+    data = np.column_stack([traj.data] + [traj[theirs] for _, theirs in extra])
+    return Trajectory(traj.columns + [ours for ours, _ in extra], data)
+
+
 def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str | None = None,
              fmu_dir: str | Path | None = None, progress: bool = False, stats: dict | None = None,
              loop: LoopDescription = LOOP, master: str = "c", checkpoint_at: float | None = None,
@@ -47,7 +62,9 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
     scenario : Scenario
         A validated scenario (:func:`~.scenario.load_scenario`).
     law : str
-        One of the scenario's laws: ``"ftc"``, ``"backstepping"`` or ``"ftc_constrained"``.
+        One of the scenario's runs (``Scenario.runs``): a law (``"ftc"``, ``"backstepping"``,
+        ``"ftc_constrained"``, ``"ftc_active"``), or with a foreign controller (:mod:`.foreign`) its model name: its
+        loop (``Scenario.loop``, the reference block first) is run, by the co-simulation only.
     engine : {"cosim", "monolithic"}
         The FMUs through the co-simulation master, or the blocks in this process.
     coupling : {"gauss-seidel", "jacobi"}, optional
@@ -87,8 +104,13 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
     """
     if engine not in ENGINES:
         raise ValueError(f"unknown engine {engine!r} (expected one of {ENGINES})")
-    if law not in scenario.laws:
-        raise ValueError(f"law {law!r} is not one of the scenario's laws {list(scenario.laws)}")
+    if law not in scenario.runs:
+        raise ValueError(f"law {law!r} is not one of the scenario's laws {list(scenario.runs)}")
+    if scenario.foreign:
+        if engine != "cosim":
+            raise ValueError(f"a foreign controller ({scenario.foreign.fmu.name}) runs in the co-simulation "
+                             "(engine 'cosim'), not in the monolithic engine")
+        loop = scenario.loop
     if engine == "monolithic":
         if checkpoint_at is not None or resume is not None:
             raise ValueError("checkpoints are of co-simulations (engine 'cosim')")
@@ -96,14 +118,15 @@ def simulate(scenario: Scenario, law: str, engine: str = "cosim", coupling: str 
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else fmu_folder(fmi_version)
     if not fmus_are_current(fmu_dir, fmi_version=fmi_version):
         build_fmus(fmu_dir, quiet=not progress, fmi_version=fmi_version)
+    finish = partial(_foreign_columns, scenario=scenario) if scenario.foreign else (lambda traj: traj)
     try:
-        return run_system(loop_system(scenario, law, fmu_dir, loop), scenario.start, scenario.stop, scenario.step,
-                          scenario.event_times(), coupling or scenario.coupling, record=loop.columns()[1:],
-                          progress=progress, stats=stats, master=master, checkpoint_at=checkpoint_at,
-                          on_checkpoint=on_checkpoint, resume=resume)
+        return finish(run_system(loop_system(scenario, law, fmu_dir, loop), scenario.start, scenario.stop,
+                                 scenario.step, scenario.event_times(), coupling or scenario.coupling,
+                                 record=loop.columns()[1:], progress=progress, stats=stats, master=master,
+                                 checkpoint_at=checkpoint_at, on_checkpoint=on_checkpoint, resume=resume))
     except StepFailed as e:
         # the plant asks to terminate when the vehicle leaves the model's envelope (fmi/slave.py): fmi2DoStep
         # returns fmi2Discard with fmi2Terminated (FMI 3.0: terminateSimulation), its time and its reason
         if e.terminated_at is not None and e.component == "plant":
-            raise Diverged(e.partial, e.terminated_at, e.reason or "") from None
+            raise Diverged(finish(e.partial), e.terminated_at, e.reason or "") from None
         raise

@@ -8,26 +8,18 @@ import math
 from pathlib import Path
 from typing import Mapping
 
+from ..analysis.scoring import wilson  # noqa: F401 - the reports' and tests' name for it
 from ..campaigns.schema import Campaign, recorded_campaign, toml_literal
 from .figures import pyplot
 from .templates import render_lines
 
 
-def wilson(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """The Wilson score interval of a success rate (95 % by default)."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (max(0.0, centre - half), min(1.0, centre + half))
-
-
 def law_counts(rows: list[Mapping[str, str]], law: str) -> tuple[int, int, int, int]:
-    """(cases, successes, diverged, errors) of ``law`` among the rows of a cases.csv."""
+    """(cases, successes, diverged, failed to run: error, crashed or timed out) of ``law`` among the rows of a
+    cases.csv."""
     mine = [r for r in rows if r["law"] == law]
     return (len(mine), sum(r["success"] == "true" for r in mine), sum(r["outcome"] == "diverged" for r in mine),
-            sum(r["outcome"] == "error" for r in mine))
+            sum(r["outcome"] in ("error", "crashed", "timed out") for r in mine))
 
 
 def lock_lines(rows: list[Mapping[str, str]], laws: list[str]) -> list[str]:
@@ -110,7 +102,7 @@ def summarise(out: str | Path, campaign: Campaign | None = None) -> Path:
     # the sweep's cases (one key set, none of the grid's) are summarised on their own, after the rest
     swept = [r for r in rows if any(r.get(k) for k in campaign.sweep)]
     rows = [r for r in rows if r not in swept]
-    laws = list(campaign.laws)
+    laws = list(campaign.runs)
     lines = _summary_head(campaign, rows, swept, laws) + lock_lines(rows, laws)
     metric = campaign.success[0].column if campaign.success else "iae.z"
     dims = [k for k, v in campaign.grid.items() if len(v) > 1]  # the grid's dimensions

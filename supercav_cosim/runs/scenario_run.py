@@ -102,12 +102,17 @@ def run_scenario(path: str | Path, engine: str = "cosim", coupling: str | None =
     if (checkpoint or resume) and engine != "cosim":
         raise ScenarioError(str(checkpoint[0] if checkpoint else resume), "--engine", engine,
                             "checkpoints are of co-simulations (--engine cosim)")
-    resumed = _resumed(resume, scenario.laws)
+    if scenario.foreign and engine != "cosim":
+        raise ScenarioError(scenario.source, "--engine", engine, f"a foreign controller "
+                            f"({scenario.foreign.fmu.name}) runs in the co-simulation (--engine cosim)")
+    resumed = _resumed(resume, scenario.runs)
     coupling = coupling or scenario.coupling
     taken: dict[str, Checkpoint] = {}
     trajectories, outcomes = {}, {}
     t0 = time.perf_counter()
-    for law in scenario.laws:
+    if scenario.foreign_note and not quiet:
+        print(f"note: {scenario.foreign_note}", file=sys.stderr)
+    for law in scenario.runs:
         if engine == "cosim" and not quiet:
             print(f"{scenario.name}: {law}, {coupling} co-simulation", file=sys.stderr)
         try:
@@ -124,8 +129,8 @@ def run_scenario(path: str | Path, engine: str = "cosim", coupling: str | None =
     settings = {"engine": engine, "coupling": coupling if engine == "cosim" else None,
                 "master": master if engine == "cosim" else None, "fmi": fmi_version if engine == "cosim" else None,
                 "wall_time_s": round(time.perf_counter() - t0, 3)}
-    if checkpoint and set(taken) != set(scenario.laws):
-        missing = sorted(set(scenario.laws) - set(taken))
+    if checkpoint and set(taken) != set(scenario.runs):
+        missing = sorted(set(scenario.runs) - set(taken))
         raise CheckpointError(f"{checkpoint[0]}: no checkpoint taken for {missing}: the run ended before "
                               f"t = {checkpoint[1]!r}")
     return ScenarioRun(scenario, trajectories, outcomes, settings, taken)

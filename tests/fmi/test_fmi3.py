@@ -68,7 +68,8 @@ def test_fmpy_simulates_each_fmu_as_its_fmi2_twin(fmus, fmus3, model):
     starts = {"SupercavitatingVehicle": {"delta_f": 0.02, "w0": 3.0},
               "AdaptiveFTCController": {"z": -0.2, "reference.z": -1.0},
               "ActuatorFaultInjector": {"delta_f_cmd": 0.3, "fin.rate_limit.rate": 0.5},
-              "SensorFaultInjector": {"z": -0.2, "z.bias.enabled": True, "z.bias.offset": 0.1}}[model]
+              "SensorFaultInjector": {"z": -0.2, "z.bias.enabled": True, "z.bias.offset": 0.1},
+              "ReferenceGenerator": {"reference.kind": 4, "reference.amplitude": 0.5}}[model]
     r2, r3 = (simulate_fmu(str(f[model]), stop_time=2.0, step_size=1e-3, output_interval=1e-3,
                            start_values=starts) for f in (fmus, fmus3))
     assert r2.dtype.names == r3.dtype.names and len(r2) == len(r3) == 2001

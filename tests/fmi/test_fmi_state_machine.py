@@ -6,7 +6,7 @@ import ctypes
 import re
 
 import pytest
-from fmi_helpers import FMI_VERSIONS, MODELS, Instance, Instance3
+from fmi_helpers import BLOCKS, FMI_VERSIONS, MODELS, Instance, Instance3
 from paths import ROOT
 
 from supercav_cosim.cosim.status import FMI2_DISCARD, FMI2_ERROR, FMI2_OK
@@ -149,6 +149,8 @@ def test_illegal_calls_are_errors_that_name_the_function_and_the_state(fmus_of, 
     used again."""
     life = LIFE[version]
     reach, call, state = ILLEGAL[version][case]
+    if call is life.set_input and not BLOCKS[model].INPUTS:
+        pytest.skip(f"{model} has no inputs to set")
     inst = life.open(fmus_of[version][model])
     reach(inst)
     before = len(inst.errors())

@@ -16,7 +16,9 @@ PARAMS = {"SupercavitatingVehicle": {"theta0": -0.0174533, "w0": 3.0, "q0": 0.01
                                     "fin.bias.offset": 0.001},
           "SensorFaultInjector": {"z.bias.enabled": True, "z.bias.offset": 0.1, "w.drift.enabled": True,
                                   "w.drift.rate": 0.01, "theta.noise.enabled": True, "theta.noise.std": 0.001,
-                                  "q.freeze.enabled": True, "q.freeze.onset": 0.02}}
+                                  "q.freeze.enabled": True, "q.freeze.onset": 0.02},
+          "ReferenceGenerator": {"reference.kind": 2, "reference.z": -1.0, "reference.z_final": -2.0,
+                                 "reference.time": 0.1, "reference.theta": 0.01}}   # a step: no arithmetic on t
 assert set(PARAMS) == set(BLOCKS), "every FMU of the loop needs its parameters here"
 
 

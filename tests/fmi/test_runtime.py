@@ -19,6 +19,7 @@ from paths import ROOT
 from supercav_cosim.model.blocks.actuator_block import ActuatorBlock
 from supercav_cosim.model.blocks.controller_block import ControllerBlock
 from supercav_cosim.model.blocks.plant_block import PlantBlock
+from supercav_cosim.model.blocks.reference_block import ReferenceBlock
 from supercav_cosim.model.blocks.sensor_block import SensorBlock
 
 #: per FMU: its block, parameters (Real, Integer, Boolean) and inputs set in the hosts, the outputs compared
@@ -33,6 +34,8 @@ CASES = {
                                           "theta.noise.std": 0.001, "theta.noise.seed": 7, "q.freeze.enabled": True,
                                           "q.freeze.onset": 5.0},
                             {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02}),
+    "ReferenceGenerator": (ReferenceBlock, {"reference.kind": 4, "reference.z": -1.0, "reference.amplitude": 0.5},
+                           {}),
 }
 assert set(CASES) == set(MODELS), "every FMU of the loop needs its case here"
 STEPS, H = 2000, 0.01   # 20 s

@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 import pytest
-from fmi_helpers import FMI_VERSIONS, MODELS, Instance, Instance3
+from fmi_helpers import BLOCKS, FMI_VERSIONS, MODELS, Instance, Instance3
 from fmpy import read_model_description
 from paths import ROOT
 
@@ -19,7 +19,8 @@ HEADER = 104   # shim_states.c STATE_HEADER_BYTES
 INPUTS = {"SupercavitatingVehicle": {"delta_f": 0.02, "delta_c": -0.01},
           "AdaptiveFTCController": {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02},
           "ActuatorFaultInjector": {"delta_f_cmd": 0.05, "delta_c_cmd": -0.03},
-          "SensorFaultInjector": {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02}}
+          "SensorFaultInjector": {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02},
+          "ReferenceGenerator": {}}   # no inputs
 assert set(INPUTS) == set(MODELS), "every FMU of the loop needs its inputs here"
 
 
@@ -125,13 +126,21 @@ def _bad_states(data: bytes, guid: str, other_guid: str, inst) -> dict:
                                                "the buffer's time 123.0"),
         "a NaN parameter": (_rewritten(data, guid, set_buffer(first_param, float("nan"))), "parameter"),
         "a NaN output": (_rewritten(data, guid, set_buffer(out_lo, float("nan"))), "not a finite number within"),
-        "an infinite input": (_rewritten(data, guid, set_buffer(in_vrs[0], float("inf"))),
-                              "not a finite number within"),
+        **({"an infinite input": (_rewritten(data, guid, set_buffer(in_vrs[0], float("inf"))),
+                                  "not a finite number within")} if in_vrs else {}),   # the reference has none
         "no block memory in step mode": (_rewritten(data, guid, set_key("memory", None)), "needs its block memory"),
         "block memory of the wrong shape": (_rewritten(data, guid, set_key("memory", {"x": [1.0]})),
                                             "does not fit the block"),
-        "a NaN in the block memory": (_rewritten(data, guid, lambda s: _nan_in(s["memory"])), "holds a NaN"),
+        **({"a NaN in the block memory": (_rewritten(data, guid, lambda s: _nan_in(s["memory"])), "holds a NaN")}
+           if _has_number(_payload(data)["memory"]) else {}),   # the reference block has no memory
     }
+
+
+def _has_number(tree) -> bool:
+    if type(tree) in (int, float):
+        return True
+    items = tree.values() if isinstance(tree, dict) else tree if isinstance(tree, list) else ()
+    return any(_has_number(v) for v in items)
 
 
 def _nan_in(tree):
@@ -163,7 +172,9 @@ def test_every_bad_state_is_refused_with_an_error_and_the_instance_is_unchanged(
     outputs = [v.name for v in inst.md.modelVariables if v.type == ("Real" if version == 2 else "Float64")]
     values = inst.get(*outputs)
     refused = {}
-    for name, (bad, says) in _bad_states(data, inst.md.guid, other_guid, inst).items():
+    bad_states = _bad_states(data, inst.md.guid, other_guid, inst)
+    assert len(bad_states) == (31 if BLOCKS[model].INPUTS else 29)   # the reference block: no input, no memory
+    for name, (bad, says) in bad_states.items():
         del inst.log[:]
         status, _ = _deserialize(inst, bad)
         refused[name] = status
@@ -172,7 +183,7 @@ def test_every_bad_state_is_refused_with_an_error_and_the_instance_is_unchanged(
         assert version == 2 or not any("fmi2" in m for m in inst.errors()), inst.errors()   # FMI 3.0's names
         assert any(m.startswith(f"{DESERIALIZE[type(inst)]}: ") for m in inst.errors()), inst.errors()
         assert _serialized(inst) == before and inst.get(*outputs) == values, name
-    assert len(refused) == 31
+    assert len(refused) == len(bad_states)
     # and the instance still steps as it did
     inst.do_step(20e-3, 1e-3)
 

@@ -10,7 +10,8 @@ from fmpy import extract, read_model_description
 INPUTS = {"SupercavitatingVehicle": {"delta_f": 0.02, "delta_c": -0.01},
           "AdaptiveFTCController": {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02},
           "ActuatorFaultInjector": {"delta_f_cmd": 0.5, "delta_c_cmd": -0.3},
-          "SensorFaultInjector": {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02}}
+          "SensorFaultInjector": {"z": -0.2, "theta": 0.01, "w": 0.5, "q": 0.02},
+          "ReferenceGenerator": {}}   # no inputs
 assert set(INPUTS) == set(MODELS), "every FMU of the loop needs its inputs here"
 
 
