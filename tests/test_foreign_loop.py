@@ -168,6 +168,8 @@ def test_a_c_controller_without_a_command_or_with_a_signal_in_another_unit_is_re
     assert "missing: LinearDepthController must give delta_c_cmd (rad)" in e.value.reason
     with pytest.raises(ScenarioError, match="'pitch' is in 'rad', expected 'm'"):
         load_scenario("limits_step_faults", c_sets(fmu, {**C_MAP, "z": "pitch"}))
+    with pytest.raises(ScenarioError, match="controller.q = 'pitch_rate': .*'pitch_rate' is fed by q_d too"):
+        load_scenario("limits_step_faults", c_sets(fmu, {**C_MAP, "q_d": "pitch_rate"}))
     with pytest.raises(ScenarioError, match="controller.mode = 1.5: LinearDepthController's 'mode' is of type"):
         load_scenario("limits_step_faults", c_sets(fmu) + ["controller.mode=1.5"])
 

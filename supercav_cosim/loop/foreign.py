@@ -136,6 +136,9 @@ def load_foreign(fmu: Path, given_map: Any, given_parameters: Mapping[str, Any],
                                     f"map it to one of its outputs")
             continue
         problem = _variable_problem(name, variables.get(mapping[ours]), mapping[ours], _causality(ours), unit)
+        fed = [o for o in INPUT_SIGNALS if o in mapping and o != ours and mapping[o] == mapping[ours]]
+        if ours in INPUT_SIGNALS and fed and not problem:
+            problem = f"{name}'s input {mapping[ours]!r} is fed by {fed[0]} too: one signal per input"
         if problem:
             raise ScenarioError(source, f"{where}.{ours}", mapping[ours], problem)
     parameters = {key: _parameter(name, variables.get(key), key, value, source)
