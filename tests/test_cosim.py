@@ -1,4 +1,5 @@
 """The fmpy master: equal to the monolithic engine (Gauss-Seidel), converging to it (Jacobi), wiring as data."""
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -132,7 +133,7 @@ def _extract_in_child(fmu, queue):
     queue.put(extracted(Path(fmu)))
 
 
-def test_processes_forked_after_an_extraction_extract_into_folders_of_their_own(fmus):
+def test_processes_forked_after_an_extraction_extract_into_folders_of_their_own(fmus, tmp_path):
     """A campaign's pool forks its workers from a process that may have run a co-simulation already: each child
     extracts the FMUs it meets into a folder of its own, not into the parent's under the parent's count (two
     workers unzipping the same folder overwrote a shared library another had loaded: SIGBUS)."""
@@ -140,13 +141,15 @@ def test_processes_forked_after_an_extraction_extract_into_folders_of_their_own(
 
     from supercav_cosim.cosim.fmi2_instance import extracted
     extracted(Path(fmus["SupercavitatingVehicle"]))   # the parent has extracted before it forks
+    new = tmp_path / "Sensors.fmu"   # one it has not met (what it met, a child takes from its folder)
+    shutil.copy(fmus["SensorFaultInjector"], new)
     fork = multiprocessing.get_context("fork")
     folders = []
     for _ in range(2):
         queue = fork.Queue()
-        child = fork.Process(target=_extract_in_child, args=(fmus["SensorFaultInjector"], queue))
+        child = fork.Process(target=_extract_in_child, args=(new, queue))
         child.start()
         folders.append(queue.get(timeout=60))
         child.join()
     assert folders[0] != folders[1]
-    assert extracted(Path(fmus["SensorFaultInjector"])) not in folders
+    assert extracted(new) not in folders
