@@ -6,12 +6,13 @@ from __future__ import annotations
 import csv
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Mapping
 
 from ..analysis.scoring import SUITES, scorecard, suite_campaigns
 from ..campaigns.runner import run_campaign
-from ..campaigns.schema import load_campaign, toml_literal, with_submission
+from ..campaigns.schema import Campaign, load_campaign, toml_literal, with_submission
 from ..loop.foreign import CONTROLLER, MAP_KEY
 from ..loop.scenario import ScenarioError, load_scenario
 from ..loop.toml_tables import flatten, read_toml
@@ -57,6 +58,13 @@ def submission(fmu: str, map_file: str | None) -> list[str]:
     return sets
 
 
+def _class_campaign(path: Path, suite: str) -> Campaign:
+    """A class's campaign, recorded (campaign.json) by its place in the suites, not by the absolute path of the
+    installed file."""
+    campaign = load_campaign(path)
+    return replace(campaign, source=f"scenarios/benchmark/{suite}/{path.name}")
+
+
 def _rows(out: Path) -> list[dict[str, str]]:
     with open(out / "cases.csv", newline="", encoding="utf-8") as f:
         return list(csv.DictReader(f))
@@ -79,7 +87,7 @@ def score_fmu(fmu: str, map_file: str | None, suite: str, out: Path, workers: in
     foreign = load_scenario(first.scenario, sets, source=first.scenario_source).foreign  # checked before any run
     rows = {}
     for name, path in campaigns.items():
-        campaign = with_submission(load_campaign(path), tuple(sets), foreign.model_name, time_limit)
+        campaign = with_submission(_class_campaign(path, suite), tuple(sets), foreign.model_name, time_limit)
         run_campaign(campaign, out / name, workers, engine="cosim", quiet=quiet)
         rows[name] = _rows(out / name)
         if not quiet:
@@ -99,7 +107,7 @@ def score_shipped(suite: str, out: Path, workers: int | None, docs: Path, quiet:
     campaigns = campaigns or suite_campaigns(suite)
     rows = {}
     for name, path in campaigns.items():
-        run_campaign(load_campaign(path), out / name, workers, engine="monolithic", quiet=quiet)
+        run_campaign(_class_campaign(path, suite), out / name, workers, engine="monolithic", quiet=quiet)
         rows[name] = _rows(out / name)
     cards = {law: scorecard(rows, law, suite, {"name": law, "fmu": None, "fmi_version": None, "map": None})
              for law in SHIPPED_LAWS}
