@@ -27,6 +27,10 @@ CLASSES = {
     "locked": "Locked actuators (lock-in-place, with (41), (42))",
     "sensors": "Sensor faults: depth bias, pitch noise (with (41), (42))",
 }
+#: what every class's rates hold for (the suites' base scenario, limits_step_faults), said beside each card
+CONDITIONS = ("Flown on limits_step_faults: the paper's step to z = -1 m, h = 1 ms, fin +-25 deg and cavitator "
+              "+-15 deg, both 200 deg/s, ideal servos (no servo dynamics), the true state measured (the sensors class "
+              "alone adds a depth bias or pitch noise); the faults are each class's (docs/BENCHMARK.md).")
 #: the error a case's success is judged on (the classes' [success] bound) and the card's error columns
 ERROR_COLUMN = "max_abs_error[12,20].z"
 IAE_COLUMN = "iae.z"

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -64,8 +64,10 @@ class ForeignController:
                    for name, unit, kind in self.outputs]
         return type(f"Foreign{self.model_name}", (Block,), {"INPUTS": inputs, "OUTPUTS": outputs})
 
+    @cached_property
     def loop(self) -> LoopDescription:
-        """:data:`~.description.LOOP` with this controller in place of ours and the reference block first."""
+        """:data:`~.description.LOOP` with this controller in place of ours and the reference block first (built
+        once: a run asks for it for its parameters and for its system)."""
         return with_foreign_controller(self)
 
 

@@ -118,7 +118,7 @@ class Scenario:
     @property
     def loop(self) -> LoopDescription:
         """The loop the scenario runs: :data:`~.description.LOOP`, or with the foreign controller in it."""
-        return self.foreign.loop() if self.foreign else LOOP
+        return self.foreign.loop if self.foreign else LOOP
 
     @property
     def controller_values(self) -> Mapping[str, Any]:

@@ -10,7 +10,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..analysis.scoring import SUITES, scorecard, suite_campaigns
+from ..analysis.scoring import CONDITIONS, SUITES, scorecard, suite_campaigns
 from ..campaigns.runner import run_campaign
 from ..campaigns.schema import Campaign, load_campaign, toml_literal, with_submission
 from ..loop.foreign import CONTROLLER, MAP_KEY
@@ -135,7 +135,8 @@ def _cards_block(doc: Path, by_suite: Mapping[str, Mapping[str, dict] | None]) -
         if cards:
             n = next(iter(cards.values()))["overall"]["cases"]
             lines += [f"Suite `{suite}` ({n} cases; docs/benchmark/{suite}/scorecard.md has each law's whole card), "
-                      "cases succeeded per class (Wilson 95 % interval):", "", *comparison_table(cards), "",
+                      "cases succeeded per class (Wilson 95 % interval). " + CONDITIONS, "",
+                      *comparison_table(cards), "",
                       f"![{suite}](benchmark/{suite}/scorecard.png)", ""]
     head, rest = text.split(BLOCK_BEGIN, 1)
     tail = rest.split(BLOCK_END, 1)[1]
